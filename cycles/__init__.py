@@ -1,0 +1,1 @@
+"""Built-in drive cycles (CSV). Installed as the package ``phev_cosim._cycles``."""

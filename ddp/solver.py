@@ -1,0 +1,114 @@
+"""Backward recursion over a separable problem (thesis 3.1, A.1, A.4; SPEC 7)."""
+from __future__ import annotations
+
+import platform
+import resource
+import time
+from typing import Literal
+
+import numpy as np
+
+from . import __version__
+from .engines.numpy_engine import step_numpy
+from .memory import PartitionPlan, default_budget, plan_partitions
+from .problem import SeparableProblem
+from .solution import Solution, policy_dtype
+
+ENGINES = ("numba", "numpy")
+
+
+def _rss_peak_bytes() -> int:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba",
+          memory_budget: int | None = None, store_all_c2g: bool = False, progress: bool = False,
+          prune: bool = True) -> Solution:
+    """Solve ``problem`` backwards from its terminal cost.
+
+    Parameters
+    ----------
+    engine : "numba" (fused parallel kernel) or "numpy" (the thesis's partitioned arrays)
+    memory_budget : bytes for storage plus one partition (default: half the available RAM)
+    store_all_c2g : keep the cost-to-go of every step (float32) in the solution
+    progress : show a progress bar over time steps
+    prune : numba engine only; skip inputs whose lower bound cannot win (exact)
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine: expected one of {ENGINES}, got {engine!r}")
+    n1, n2, nu, N = len(problem.outer_grid), len(problem.inner_grid), problem.n_inputs, problem.n_steps
+    n_states = n1 * n2
+    pdt = policy_dtype(nu)
+    fixed = N * n_states * pdt.itemsize + 3 * n_states * 8
+    if store_all_c2g:
+        fixed += (N + 1) * n_states * 4
+    budget = default_budget() if memory_budget is None else int(memory_budget)
+    per_pair = 160 if engine == "numpy" else 0
+    plan: PartitionPlan = plan_partitions(n_states, nu, fixed, budget, max(per_pair, 1))
+    if engine == "numba":
+        plan = PartitionPlan(n_states, nu, budget, fixed, 0, 1, n_states)
+
+    policy = np.empty((N, n_states), dtype=pdt)
+    c2g_all = np.empty((N + 1, n_states), np.float32) if store_all_c2g else None
+    c2g = np.ascontiguousarray(problem.terminal_cost(), dtype=np.float64)
+    if c2g.shape != (n_states,):
+        raise ValueError(f"terminal_cost: expected shape {(n_states,)}, got {c2g.shape}")
+    if c2g_all is not None:
+        c2g_all[N] = c2g
+    tab = np.ascontiguousarray(problem.inner_tables(), dtype=np.float64)
+    penalty = float(problem.infeasible_cost)
+    can_prune = prune and bool(np.all(c2g >= 0))
+    rss0 = _rss_peak_bytes()
+    t_stage = t_kernel = 0.0
+    t0 = time.perf_counter()
+    steps = range(N - 1, -1, -1)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=N, desc=f"DDP {engine}", unit="step", leave=False)
+    out = np.empty(n_states, np.float64)
+    pol_k = np.empty(n_states, np.int64 if engine == "numpy" else pdt)
+    for k in steps:
+        ta = time.perf_counter()
+        stage = problem.stage(k)
+        stage.check(n1, nu, n1)
+        if not np.all(stage.cost >= 0):
+            can_prune = False
+        tb = time.perf_counter()
+        if engine == "numpy":
+            for lo in range(0, n_states, plan.states_per_partition):
+                hi = min(n_states, lo + plan.states_per_partition)
+                step_numpy(stage, problem.inner_grid, problem.inner_numpy, tab, c2g, penalty, lo, hi, out, pol_k)
+        else:
+            from .engines.numba_engine import step_numba
+            step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k, can_prune)
+        tc = time.perf_counter()
+        t_stage += tb - ta
+        t_kernel += tc - tb
+        policy[k] = pol_k
+        c2g, out = out, c2g
+        if c2g_all is not None:
+            c2g_all[k] = c2g
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    wall = time.perf_counter() - t0
+    meta = {
+        "problem": problem.metadata(),
+        "engine": engine,
+        "ddp_version": __version__,
+        "numpy": np.__version__,
+        "python": platform.python_version(),
+        "partitions": plan.n_partitions,
+        "states_per_partition": plan.states_per_partition,
+        "memory_budget_bytes": budget,
+        "peak_estimate_bytes": plan.peak_estimate,
+        "rss_peak_growth_bytes": max(0, _rss_peak_bytes() - rss0),
+        "seconds_total": wall,
+        "seconds_stage": t_stage,
+        "seconds_kernel": t_kernel,
+        "seconds_per_step": wall / max(N, 1),
+        "n_states": n_states, "n_inputs": nu, "n_steps": N,
+    }
+    return Solution(policy, c2g.copy(), n1, n2, meta, c2g_all)

@@ -1,0 +1,150 @@
+"""``python -m phev_cosim``: thin command-line front end (parse, call, print)."""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+from pathlib import Path
+
+USAGE_ERROR = 2
+
+
+def _soc_points(text: str) -> list[int]:
+    """``221:200:1621`` (MATLAB-style start:step:stop) or ``221,621,1621``."""
+    try:
+        if ":" in text:
+            a, s, b = (int(x) for x in text.split(":"))
+            if s <= 0:
+                raise ValueError
+            return list(range(a, b + 1, s))
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected start:step:stop or a comma list of integers, got {text!r}") from None
+
+
+def _size(text: str) -> int:
+    from ddp.memory import parse_size
+    try:
+        return parse_size(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def machine_description() -> str:
+    import os
+    return f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}, {platform.system()}"
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cycle", default="udds", help="built-in cycle (udds, hwfet, us06, ftp75, wltc_3b) or a CSV file")
+    p.add_argument("--cycle-unit", default=None, help="speed unit of a CSV cycle without one in its header (mps, kmh, mph)")
+    p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")
+
+
+def cmd_cycles(a) -> int:
+    from .cycles import BUILTIN, load_cycle
+    names = [a.cycle] if a.cycle else list(BUILTIN)
+    for n in names:
+        d = load_cycle(n, unit=a.cycle_unit).describe()
+        print(f"{d['name']:>8}: {d['samples']} samples, {d['duration_s']:.0f} s, {d['distance_km']:.3f} km "
+              f"({d['distance_mi']:.3f} mi), top {d['top_speed_kmh']:.1f} km/h ({d['top_speed_mph']:.1f} mph)  [{d['source']}]")
+    return 0
+
+
+def cmd_solve(a) -> int:
+    from ddp import solve
+    from .cycles import load_cycle
+    from .forward import forward_pass
+    from .params import load_params
+    from .powertrain import ModelOptions
+    from .problem import MeshSpec, PHEVProblem
+    params, cycle = load_params(a.params), load_cycle(a.cycle, unit=a.cycle_unit)
+    prob = PHEVProblem(params, cycle, MeshSpec(n_w=a.omega_points, n_s=a.soc_points, n_T=a.torque_points),
+                       ModelOptions.thesis(lookup=a.lookup))
+    sol = solve(prob, engine=a.engine, memory_budget=a.memory_budget, store_all_c2g=a.store_all_c2g,
+                progress=not a.no_progress)
+    df, summary = forward_pass(prob, sol, a.soc0, a.omega0)
+    out = Path(a.out) if a.out else Path("build") / f"solution_{cycle.name}_{a.soc_points}.npz"
+    sol.save(out)
+    info = {**summary, "solution_file": str(out), "engine": a.engine, "partitions": sol.meta["partitions"],
+            "seconds_total": round(sol.meta["seconds_total"], 3), "seconds_per_step": sol.meta["seconds_per_step"],
+            "peak_estimate_MiB": round(sol.meta["peak_estimate_bytes"] / 2**20, 1)}
+    if a.trajectory:
+        df.to_csv(a.trajectory, index=False)
+        info["trajectory_csv"] = a.trajectory
+    print(json.dumps(info, indent=2))
+    return 0
+
+
+def cmd_study(a) -> int:
+    from .cycles import load_cycle
+    from .params import load_params
+    from .powertrain import ModelOptions
+    from .study import soc_mesh_study, study_markdown, write_study
+    params, cycle = load_params(a.params), load_cycle(a.cycle, unit=a.cycle_unit)
+    df = soc_mesh_study(params, cycle, a.soc_points, engine=a.engine, options=ModelOptions.thesis(lookup=a.lookup),
+                        memory_budget=a.memory_budget, progress=not a.no_progress)
+    cmd = "python -m phev_cosim " + " ".join(sys.argv[1:])
+    write_study(df, Path(a.out), cmd, machine_description())
+    print(study_markdown(df, cmd, machine_description()))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from ddp import ENGINES
+    from .maps import LOOKUPS
+    ap = argparse.ArgumentParser(prog="python -m phev_cosim",
+                                 description="DDP energy management of a power-split PHEV, validated against an FMI 2.0 FMU.")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("cycles", help="describe the built-in drive cycles or a CSV file")
+    p.add_argument("cycle", nargs="?", default=None, help="a built-in name or CSV file (default: all built-ins)")
+    p.add_argument("--cycle-unit", default=None, help="speed unit if the CSV header does not say (mps, kmh, mph)")
+    p.set_defaults(func=cmd_cycles)
+
+    def ddp_opts(p):
+        _common(p)
+        p.add_argument("--engine", choices=ENGINES, default="numba", help="DDP engine (default numba)")
+        p.add_argument("--memory-budget", type=_size, default=None, help="bytes for the solve, e.g. 2GiB (default: half the free RAM)")
+        p.add_argument("--omega-points", type=int, default=50, help="engine-speed mesh points incl. 'off' (default 50)")
+        p.add_argument("--torque-points", type=int, default=50, help="engine-torque mesh points (default 50)")
+        p.add_argument("--lookup", choices=LOOKUPS, default="nearest", help="map look-up rule (default nearest)")
+        p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser("solve", help="solve the DDP on one mesh, print the forward pass's summary, save the solution")
+    ddp_opts(p)
+    p.add_argument("--soc-points", type=int, default=1621, help="SOC mesh points (default 1621)")
+    p.add_argument("--soc0", type=float, default=0.8, help="initial SOC of the forward pass (default 0.8)")
+    p.add_argument("--omega0", type=float, default=None, help="initial engine speed, rad/s (default: the best one)")
+    p.add_argument("--store-all-c2g", action="store_true", help="keep the cost-to-go of every step (float32)")
+    p.add_argument("--out", default=None, help="solution file (default build/solution_<cycle>_<points>.npz)")
+    p.add_argument("--trajectory", default=None, help="write the forward pass as CSV here")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("study", help="the SOC-mesh study of the thesis's Case Study 3 (B.2)")
+    ddp_opts(p)
+    p.add_argument("--soc-points", type=_soc_points, default=_soc_points("221:200:1621"),
+                   help="SOC meshes, start:step:stop or a list (default 221:200:1621)")
+    p.add_argument("--out", default="build/study", help="output folder (default build/study)")
+    p.set_defaults(func=cmd_study)
+
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from .cycles import CycleError
+    from .params import ParameterError
+    ap = build_parser()
+    try:
+        a = ap.parse_args(argv)
+    except SystemExit as e:
+        return int(e.code or 0)
+    if not getattr(a, "func", None):
+        ap.print_help()
+        return USAGE_ERROR
+    try:
+        return int(a.func(a) or 0)
+    except (CycleError, ParameterError, ValueError, MemoryError, FileNotFoundError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return USAGE_ERROR

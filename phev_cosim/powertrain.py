@@ -1,0 +1,308 @@
+"""The power-split powertrain, vectorised: the only copy of the physics (SPEC 3-6).
+
+Two callers use it with different switches (:class:`ModelOptions`):
+
+- the DDP: :func:`ddp_mechanical_step` (everything that does not depend on SOC, one step of
+  ``dt`` on a whole mesh of engine speeds and inputs) and :func:`ddp_soc_step` (the pack);
+- the FMU: :func:`evaluate` gives the same equations as rates at one instant, which the FMU
+  integrates at a small step ``h`` (:func:`integrate_step`).
+
+Every function takes NumPy arrays that broadcast together and returns arrays. A step is one of
+four cases (thesis 3.4-3.6, A.5-A.8): :data:`OFF2OFF`, :data:`OFF2ON`, :data:`ON2OFF`,
+:data:`ON2ON`. Violated constraints are reported one flag per constraint.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .battery import battery_state
+from .maps import LOOKUPS, lookup2d
+from .params import Params
+
+OFF2OFF, OFF2ON, ON2OFF, ON2ON = 0, 1, 2, 3
+CASE_NAMES = ("OFF2OFF", "OFF2ON", "ON2OFF", "ON2ON")
+
+#: Constraint flags, SPEC 6 (and the FMU's own, SPEC 9).
+CONSTRAINTS = (
+    "mg1_torque", "mg1_power", "mg1_speed", "mg2_torque", "mg2_power", "batt_power",
+    "engine_torque", "engine_speed", "soc", "pack_power", "nonfinite", "fold", "map_range",
+)
+#: The flags that make a DDP transition infeasible (SPEC 6; the fold is caught as non-finite).
+DDP_CONSTRAINTS = tuple(c for c in CONSTRAINTS if c not in ("fold", "map_range"))
+
+
+@dataclass(frozen=True)
+class ModelOptions:
+    """Switches that separate the thesis's DDP model from the continuous-time FMU model.
+
+    Parameters
+    ----------
+    lookup : {"nearest", "matlab_star", "linear"}
+        Efficiency and fuel map rule (see :mod:`phev_cosim.maps`).
+    forced_start_soc_drop : bool
+        A.6 artefact: a start lowers SOC by at least one mesh step (SPEC 6, rule 1).
+    standstill_ke_rule : bool
+        A.5/A.6 artefact: at ``v == 0`` the pack pays twice the kinetic energy at step end
+        instead of ``P_dem`` (SPEC 6, rule 2).
+    mg2_saturation_in_stop : bool
+        Apply the M/G2 saturation and friction brake in ON2OFF too (A.7 does not; the FMU does).
+    eff_outside, fuel_outside : float
+        Values a nearest-rule lookup returns outside a map (0.1 and 1e6 g/s, A.5-A.8).
+    fold_rate_limit : float
+        ``|omega_ce_dot|`` (rad/s^2) above which ON2ON counts as being on the fold (SPEC 9).
+    """
+
+    lookup: str = "nearest"
+    forced_start_soc_drop: bool = False
+    standstill_ke_rule: bool = False
+    mg2_saturation_in_stop: bool = False
+    eff_outside: float = 0.1
+    fuel_outside: float = 1e6
+    fold_rate_limit: float = 500.0
+
+    def __post_init__(self) -> None:
+        if self.lookup not in LOOKUPS:
+            raise ValueError(f"ModelOptions.lookup: expected one of {LOOKUPS}, got {self.lookup!r}")
+
+    @classmethod
+    def thesis(cls, **kw) -> "ModelOptions":
+        """The thesis's DDP model: nearest look-ups and both DDP artefacts on."""
+        return replace(cls(forced_start_soc_drop=True, standstill_ke_rule=True), **kw)
+
+    @classmethod
+    def fmu(cls, **kw) -> "ModelOptions":
+        """The FMU's model: linear look-ups, no artefacts, M/G2 saturation in every mode."""
+        return replace(cls(lookup="linear", mg2_saturation_in_stop=True), **kw)
+
+
+def road_load(p: Params, v, v_dot) -> dict[str, np.ndarray]:
+    """Road load, power demand and ring speed (SPEC 3; thesis 2.5, 3.8-3.9)."""
+    veh, K = p.vehicle, p.transmission.K
+    v = np.asarray(v, dtype=float)
+    v_dot = np.asarray(v_dot, dtype=float)
+    f_roll = np.where(v != 0, veh.mu_roll * veh.m * veh.g, 0.0)  # v != 0 in every case (SPEC 3)
+    f_road = f_roll + veh.Cw / veh.R_tire * v + 0.5 * veh.rho_air * veh.A_fr * veh.C_d * v * v
+    f_drive = f_road + veh.m * v_dot
+    return {
+        "F_road": f_road,
+        "T_road": veh.R_tire * f_road,
+        "P_dem": f_drive * v,
+        "omega_r2": K * v / veh.R_tire,
+        "omega_r2_dot": K * v_dot / veh.R_tire,
+    }
+
+
+def _sel(case, a, b, c, d):
+    """Pick ``a``..``d`` by case (OFF2OFF, OFF2ON, ON2OFF, ON2ON)."""
+    return np.select([case == OFF2OFF, case == OFF2ON, case == ON2OFF], [a, b, c], d)
+
+
+def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_road, P_dem,
+                   omega_ce_dot_forced) -> dict[str, np.ndarray]:
+    """Gear force, shaft accelerations and M/G torques for the four cases (SPEC 4).
+
+    ``omega_ce_dot_forced`` is the engine acceleration of a start or stop (OFF2ON, ON2OFF);
+    ON2ON computes its own and OFF2OFF has none. ``T_mg2_star`` is before saturation.
+    """
+    t = p.transmission
+    R, S, I_e, I_mg1 = t.R, t.S, t.I_e, t.I_mg1
+    Ip2, Ipf = p.I_prime_mg2, p.I_prime_f
+    case = np.asarray(case)
+    omega_ce = np.asarray(omega_ce, dtype=float)  # OFF2OFF callers pass 0; a start may be under way
+    T_e = np.where(case == ON2ON, T_e, 0.0)
+    omega_s1 = ((R + S) * omega_ce - R * omega_r2) / S  # (2.7)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # OFF2OFF (A.5): engine locked at rest.
+        ws1d_off = -(R / S) * omega_r2_dot
+        den_off = S * omega_s1 - R * omega_r2
+        num_off = I_mg1 * ws1d_off * omega_s1 + Ip2 * omega_r2_dot * omega_r2 + T_road * omega_r2 / t.K - P_dem
+        F_off = np.where(omega_r2 == 0, 0.0, num_off / den_off)
+        # OFF2ON / ON2OFF (A.6, A.7): engine speed forced, T_e = 0.
+        wced_tr = np.asarray(omega_ce_dot_forced, dtype=float)
+        ws1d_tr = ((R + S) * wced_tr - R * omega_r2_dot) / S
+        F_tr = -I_e * wced_tr / (R + S)  # (3.31)
+        # ON2ON (A.8).
+        k1 = (R + S) / S * I_mg1 / I_e
+        den_on = Ipf * omega_s1 + R * omega_r2
+        num_on = (T_e * omega_ce + k1 * T_e * omega_s1 - R / S * I_mg1 * omega_s1 * omega_r2_dot
+                  + Ip2 * omega_r2 * omega_r2_dot + T_road * omega_r2 / t.K - P_dem)
+        F_on = num_on / den_on
+        T_mg1_on = k1 * T_e - R / S * I_mg1 * omega_r2_dot - Ipf * F_on
+        wced_on = (T_e - F_on * (R + S)) / I_e
+        ws1d_on = (T_mg1_on + F_on * S) / I_mg1
+
+    F = _sel(case, F_off, F_tr, F_tr, F_on)
+    omega_ce_dot = _sel(case, 0.0, wced_tr, wced_tr, wced_on)
+    omega_s1_dot = _sel(case, ws1d_off, ws1d_tr, ws1d_tr, ws1d_on)
+    T_mg1 = np.where(case == ON2ON, T_mg1_on, I_mg1 * omega_s1_dot - F * S)
+    # OFF2OFF adds F*R, the others subtract it (A.5-A.8; signs follow from the force's direction).
+    T_mg2_star = Ip2 * omega_r2_dot + T_road / t.K + np.where(case == OFF2OFF, F * R, -F * R)
+    return {
+        "omega_ce": omega_ce, "T_e": T_e, "omega_s1": omega_s1, "F": F,
+        "omega_ce_dot": omega_ce_dot, "omega_s1_dot": omega_s1_dot,
+        "T_mg1": T_mg1, "T_mg2_star": T_mg2_star, "fold_denominator": np.where(case == ON2ON, den_on, np.inf),
+    }
+
+
+def mg2_saturate(p: Params, T_mg2_star, omega_r2, apply) -> tuple[np.ndarray, np.ndarray]:
+    """M/G2 regenerative saturation and the friction brake (SPEC 4). Returns (T_mg2, T_fb)."""
+    m = p.mg2
+    T = np.where(T_mg2_star < m.T_min, m.T_min, T_mg2_star)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        T = np.where((T * omega_r2 < m.P_min) & (omega_r2 != 0), m.P_min / omega_r2, T)
+    T = np.where(apply, T, T_mg2_star)
+    return T, p.transmission.K * (T - T_mg2_star)
+
+
+def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptions) -> dict[str, np.ndarray]:
+    """M/G mechanical and electric powers and the pack power (thesis 2.2, 2.6; SPEC 5)."""
+    P1 = T_mg1 * omega_s1
+    P2 = T_mg2 * omega_r2
+    eta1, in1 = lookup2d(p.mg1.efficiency_map, omega_s1, T_mg1, opts.lookup, opts.eff_outside)
+    eta2, in2 = lookup2d(p.mg2.efficiency_map, omega_r2, T_mg2, opts.lookup, opts.eff_outside)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        PE1 = P1 * eta1 ** (-np.sign(P1))
+        PE2 = P2 * eta2 ** (-np.sign(P2))
+    return {"P_mg1": P1, "P_mg2": P2, "eta_mg1": eta1, "eta_mg2": eta2, "PE_mg1": PE1, "PE_mg2": PE2,
+            "P_batt": PE1 + PE2, "maps_inside": in1 & in2}
+
+
+def engine_fuel_rate(p: Params, case, omega_ce, T_e, opts: ModelOptions,
+                     transition_scale=1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Fuel rate (g/s) by case (SPEC 6) and an inside-the-map mask.
+
+    ON2ON: the fuel map, at least the idle rate; a start burns ``fuel_start`` and a stop
+    ``fuel_stop`` per second of a 1 s transition, scaled by ``transition_scale`` (= 1 s over the
+    transition's duration in the FMU, so the mass is the same whatever the duration).
+    """
+    e = p.engine
+    rate, inside = lookup2d(e.fuel_rate_map, omega_ce, T_e, opts.lookup, opts.fuel_outside)
+    rate = np.maximum(rate, e.fuel_idle)
+    rate = _sel(case, 0.0, e.fuel_start * transition_scale, e.fuel_stop * transition_scale, rate)
+    return rate, np.where(case == ON2ON, inside, True)
+
+
+def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
+             omega_ce_dot_forced=0.0, transition_scale=1.0) -> dict[str, np.ndarray]:
+    """Every signal and rate at one instant, with one violation flag per constraint.
+
+    This is the continuous-time form the FMU integrates. Keys: the road-load and shaft signals,
+    ``T_mg2``, ``T_fb``, powers, ``P_e``, ``current``, ``soc_dot``, ``fuel_rate``, and
+    ``viol_<name>`` for each name in :data:`CONSTRAINTS` (True where violated).
+    """
+    case = np.asarray(case)
+    rl = road_load(p, v, v_dot)
+    sh = shaft_dynamics(p, case, omega_ce, T_e, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"],
+                        rl["P_dem"], omega_ce_dot_forced)
+    apply_sat = (case != ON2OFF) | opts.mg2_saturation_in_stop
+    T_mg2, T_fb = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], apply_sat)
+    el = electric_power(p, sh["T_mg1"], sh["omega_s1"], T_mg2, rl["omega_r2"], opts)
+    fuel, fuel_inside = engine_fuel_rate(p, case, sh["omega_ce"], sh["T_e"], opts, transition_scale)
+    bs = battery_state(p.battery, soc, el["P_batt"])
+    out = {**rl, **sh, **el, "T_mg2": T_mg2, "T_fb": T_fb, "P_e": sh["T_e"] * sh["omega_ce"],
+           "fuel_rate": fuel, "voc": bs["voc"], "current": bs["current"], "soc_dot": bs["soc_dot"]}
+    viol = instant_violations(p, case, out, np.asarray(soc, dtype=float), bs["deliverable"], opts)
+    viol["map_range"] = ~(el["maps_inside"] & fuel_inside)
+    out.update({f"viol_{k}": v for k, v in viol.items()})
+    return out
+
+
+def instant_violations(p: Params, case, s: dict, soc, deliverable, opts: ModelOptions) -> dict[str, np.ndarray]:
+    """The SPEC 6 constraints that hold at an instant (start-of-step values)."""
+    m1, m2, e, b = p.mg1, p.mg2, p.engine, p.battery
+    on = case == ON2ON
+    w = s["omega_ce"]
+    v = {
+        "mg1_torque": (s["T_mg1"] < m1.T_min) | (s["T_mg1"] > m1.T_max),
+        "mg1_power": (s["P_mg1"] < m1.P_min) | (s["P_mg1"] > m1.P_max),
+        "mg1_speed": (s["omega_s1"] < m1.speed_min) | (s["omega_s1"] > m1.speed_max),
+        "mg2_torque": (s["T_mg2"] < m2.T_min) | (s["T_mg2"] > m2.T_max),
+        "mg2_power": (s["P_mg2"] < m2.P_min) | (s["P_mg2"] > m2.P_max),
+        "batt_power": (case != OFF2ON) & ((s["P_batt"] < b.P_min) | (s["P_batt"] > b.P_max)),
+        "engine_torque": on & ((s["T_e"] < 0) | (s["T_e"] > e.T_max)
+                               | (s["T_e"] > np.polyval(e.max_torque_polynomial, w))),
+        "engine_speed": ((case == ON2ON) | (case == ON2OFF)) & ((w < e.omega_min) | (w > e.omega_max)),
+        "soc": (soc < b.SOC_min) | (soc > b.SOC_max),
+        "pack_power": ~np.asarray(deliverable),
+        "fold": on & ((s["fold_denominator"] <= 0) | (np.abs(s["omega_ce_dot"]) > opts.fold_rate_limit)),
+    }
+    finite = np.ones(np.shape(s["P_batt"]), bool)
+    for k in ("F", "T_mg1", "T_mg2", "omega_ce_dot", "omega_s1_dot", "P_batt", "fuel_rate"):
+        finite &= np.isfinite(s[k])
+    v["nonfinite"] = ~finite
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class MechanicalStep:
+    """The SOC-free part of one DDP step on a mesh (SPEC 7, "structure to exploit")."""
+
+    P_batt: np.ndarray          # W, NaN-free (0 where infeasible)
+    fuel_g: np.ndarray          # g over the step
+    omega_ce_next: np.ndarray   # rad/s, NaN-free
+    start: np.ndarray           # bool, OFF2ON (forced SOC drop applies)
+    feasible: np.ndarray        # bool, every SOC-free constraint holds
+    violations: dict = field(repr=False)
+    signals: dict = field(repr=False)
+
+
+def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
+                        opts: ModelOptions) -> MechanicalStep:
+    """One DDP step of ``dt`` without the pack: everything that does not depend on SOC (SPEC 4-7).
+
+    Forward Euler over ``dt`` with all powers at the step's start speeds; a start spins the engine
+    to ``omega_rev`` and a stop to 0 within the step (A.6, A.7).
+    """
+    case = np.asarray(case)
+    omega_ce = np.asarray(omega_ce, dtype=float)
+    wdot_forced = np.where(case == OFF2ON, p.engine.omega_rev / dt, np.where(case == ON2OFF, -omega_ce / dt, 0.0))
+    s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced)
+    w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, s["omega_ce"] + s["omega_ce_dot"] * dt)
+    ws1_next = s["omega_s1"] + s["omega_s1_dot"] * dt
+    wr2_next = s["omega_r2"] + s["omega_r2_dot"] * dt
+    P_batt = s["P_batt"]
+    if opts.standstill_ke_rule:
+        t = p.transmission
+        ke = 0.5 * t.I_e * w_next ** 2 + 0.5 * t.I_mg1 * ws1_next ** 2 + 0.5 * p.I_prime_mg2 * wr2_next ** 2
+        rule = (np.asarray(v) == 0) & ((case == OFF2OFF) | (case == OFF2ON))
+        P_batt = np.where(rule, 2.0 / dt * ke, P_batt)
+        b = p.battery
+        s["viol_batt_power"] = (case != OFF2ON) & ((P_batt < b.P_min) | (P_batt > b.P_max))
+    m1, e = p.mg1, p.engine
+    viol = {k[5:]: np.asarray(s[k]).copy() for k in s if k.startswith("viol_")}
+    viol["mg1_speed"] = viol["mg1_speed"] | (ws1_next < m1.speed_min) | (ws1_next > m1.speed_max)
+    viol["engine_speed"] = viol["engine_speed"] | ((case == ON2ON) & ((w_next < e.omega_min) | (w_next > e.omega_max)))
+    viol["nonfinite"] = viol["nonfinite"] | ~np.isfinite(w_next) | ~np.isfinite(P_batt)
+    viol["soc"] = np.zeros_like(viol["soc"])            # SOC is checked in ddp_soc_step
+    viol["pack_power"] = np.zeros_like(viol["pack_power"])
+    feasible = np.ones(np.shape(P_batt), bool)
+    for k in DDP_CONSTRAINTS:
+        feasible &= ~viol[k]
+    bad = ~np.isfinite(P_batt) | ~np.isfinite(w_next)
+    fuel = np.where(np.isfinite(s["fuel_rate"]), s["fuel_rate"], 0.0) * dt
+    return MechanicalStep(
+        P_batt=np.where(bad, 0.0, P_batt), fuel_g=fuel,
+        omega_ce_next=np.where(bad, omega_ce, w_next), start=case == OFF2ON,
+        feasible=feasible, violations=viol, signals=s,
+    )
+
+
+def ddp_soc_step(p: Params, soc, P_batt, start, dt: float, d_soc: float,
+                 opts: ModelOptions) -> tuple[np.ndarray, np.ndarray]:
+    """The pack part of a DDP step: ``(SOC_next, feasible)`` (SPEC 5-6).
+
+    SOC must be inside its limits at the step's start and end; an undeliverable power is
+    infeasible (``SOC_next`` then equals ``SOC``, so no NaN leaves this function). With
+    ``forced_start_soc_drop`` a start lowers SOC by at least ``d_soc`` (A.6).
+    """
+    b = p.battery
+    bs = battery_state(b, soc, P_batt)
+    soc = np.asarray(soc, dtype=float)
+    ok = bs["deliverable"]
+    nxt = np.where(ok, soc + np.where(ok, bs["soc_dot"], 0.0) * dt, soc)
+    if opts.forced_start_soc_drop:
+        nxt = np.where(start, np.minimum(nxt, soc - d_soc), nxt)
+    feas = ok & (soc >= b.SOC_min) & (soc <= b.SOC_max) & (nxt >= b.SOC_min) & (nxt <= b.SOC_max)
+    return nxt, feas

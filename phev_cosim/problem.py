@@ -1,0 +1,193 @@
+"""The PHEV as a ``ddp`` problem: meshes, inputs and the SOC-free split (SPEC 7; A.1-A.4, A.9).
+
+Outer state: engine speed (node 0 = off). Inner state: SOC. Input 0 = engine off; input
+``j = 1..n_T`` = engine on at ``T_e = trq_vec[j-1]``. The mechanical part of a step depends on
+``(omega_ce, input, k)`` only (:func:`powertrain.ddp_mechanical_step`); the pack update runs per
+SOC node (:func:`inner_numpy` / :func:`inner_scalar`).
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from functools import cached_property, lru_cache
+
+import numpy as np
+
+from ddp import Grid, Stage, buffered_linspace
+
+from .battery import pack_current, pack_maps
+from .cycles import DriveCycle
+from .params import Params
+from .powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, ModelOptions, ddp_mechanical_step
+
+LBFT = 1.356            # N*m per lb-ft (A.2)
+INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
+NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
+CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Mesh sizes (thesis Table 4.5; A.3): engine speed, SOC and engine torque points."""
+
+    n_w: int = 50
+    n_s: int = 1621
+    n_T: int = 50
+    buffer_w: int = 3
+    buffer_s: int = 10
+    T_max_mesh: float = 78 * LBFT
+
+    def __post_init__(self) -> None:
+        if self.n_w < 2 * self.buffer_w + 3:
+            raise ValueError(f"MeshSpec.n_w: need at least {2 * self.buffer_w + 3} engine-speed points, got {self.n_w}")
+        if self.n_s < 2 * self.buffer_s + 2:
+            raise ValueError(f"MeshSpec.n_s: need at least {2 * self.buffer_s + 2} SOC points, got {self.n_s}")
+        if self.n_T < 1:
+            raise ValueError(f"MeshSpec.n_T: need at least one torque point, got {self.n_T}")
+
+
+def omega_mesh(p: Params, m: MeshSpec) -> Grid:
+    """0 (off), then ``n_w - 1`` points with the 1000/4000 rpm limits as nodes (A.3)."""
+    on = buffered_linspace(p.engine.omega_min, p.engine.omega_max, m.n_w - 1, m.buffer_w)
+    return Grid.from_values(np.concatenate([[0.0], on]), exact=(0.0, p.engine.omega_min, p.engine.omega_max))
+
+
+def soc_mesh(p: Params, m: MeshSpec) -> Grid:
+    """``linspace(0.3 - 10 d, 0.8 + 10 d, n_s)`` with 0.3 and 0.8 exact nodes (A.3)."""
+    v = buffered_linspace(p.battery.SOC_min, p.battery.SOC_max, m.n_s, m.buffer_s)
+    return Grid.from_values(v, exact=(p.battery.SOC_min, p.battery.SOC_max))
+
+
+def torque_mesh(m: MeshSpec) -> np.ndarray:
+    """``linspace(0, 78 lb-ft, n_T)`` (A.2-A.3)."""
+    return np.linspace(0.0, m.T_max_mesh, m.n_T)
+
+
+def input_cases(n_w: int, n_T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per (engine-speed node, input): case, torque index (-1: none), valid (A.1)."""
+    j = np.arange(n_T + 1)[None, :]
+    off = (np.arange(n_w) == 0)[:, None]
+    case = np.where(off, np.where(j == 0, OFF2OFF, OFF2ON), np.where(j == 0, ON2OFF, ON2ON))
+    valid = ~off | (j <= 1)    # from off only "stay off" and "start" are evaluated
+    tidx = np.where(off | (j == 0), -1, j - 1)
+    return case, np.broadcast_to(tidx, case.shape), np.broadcast_to(valid, case.shape)
+
+
+# --- the pack part, twice: arrays (numpy engine, rollout) and scalars (numba kernel) ---------
+# tab columns per SOC node: V_oc, R_dis, R_ch, dt/Q_pack, SOC_min, SOC_max; aux: P_batt, drop.
+
+def inner_numpy(aux, soc, tab):
+    """SOC_next and pack feasibility for arrays (same arithmetic as :func:`inner_scalar`)."""
+    P = aux[..., 0]
+    drop = aux[..., 1]
+    voc, rdis, rch, dtq, lo, hi = (tab[..., i] for i in range(6))
+    r = np.where(P > 0, rdis, rch)
+    disc = voc * voc - 4.0 * r * P
+    deliv = disc >= 0
+    with np.errstate(invalid="ignore"):
+        cur = pack_current(voc, r, np.where(deliv, P, 0.0))
+    nxt = np.where(deliv, soc - cur * dtq, soc)
+    nxt = np.where(drop > 0, np.minimum(nxt, soc - drop), nxt)
+    ok = deliv & (soc >= lo) & (soc <= hi) & (nxt >= lo) & (nxt <= hi)
+    return nxt, ok
+
+
+@lru_cache(maxsize=1)  # compile once per process; every problem shares it
+def _make_inner_scalar():
+    import numba
+    current = numba.njit(inline="always")(pack_current)
+
+    @numba.njit(inline="always")
+    def inner_scalar(aux, i1, u, soc, tab, i2):
+        P = aux[i1, u, 0]
+        drop = aux[i1, u, 1]
+        voc = tab[i2, 0]
+        r = tab[i2, 1] if P > 0 else tab[i2, 2]
+        lo = tab[i2, 4]
+        hi = tab[i2, 5]
+        disc = voc * voc - 4.0 * r * P
+        deliv = disc >= 0
+        nxt = soc
+        if deliv:
+            nxt = soc - current(voc, r, P) * tab[i2, 3]
+        if drop > 0 and soc - drop < nxt:
+            nxt = soc - drop
+        ok = deliv and soc >= lo and soc <= hi and nxt >= lo and nxt <= hi
+        return nxt, ok
+
+    return inner_scalar
+
+
+class PHEVProblem:
+    """The thesis's DDP problem on one drive cycle (SPEC 7).
+
+    Parameters
+    ----------
+    params : the vehicle
+    cycle : the speed trace (its ``dt`` is the DDP step)
+    mesh : mesh sizes (default: Table 4.5 with 1621 SOC points)
+    options : model switches (default: :meth:`ModelOptions.thesis`)
+    """
+
+    infeasible_cost = INFEASIBLE_COST
+
+    def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
+                 options: ModelOptions | None = None):
+        self.params = params
+        self.cycle = cycle
+        self.mesh = mesh
+        self.options = ModelOptions.thesis() if options is None else options
+        self.outer_grid = omega_mesh(params, mesh)
+        self.inner_grid = soc_mesh(params, mesh)
+        self.trq_vec = torque_mesh(mesh)
+        self.n_inputs = mesh.n_T + 1
+        self.n_steps = cycle.n_samples - 1
+        self.dt = cycle.dt
+        self.d_soc = float(self.inner_grid.dx)
+        self._case, tidx, self._valid = input_cases(mesh.n_w, mesh.n_T)
+        self._T_e = np.where(tidx >= 0, self.trq_vec[np.maximum(tidx, 0)], 0.0)
+        self._omega = np.broadcast_to(self.outer_grid.values[:, None], self._case.shape)
+        self._accel = cycle.accel
+
+    # -- ddp.SeparableProblem --------------------------------------------------------------
+    inner_numpy = staticmethod(inner_numpy)
+
+    @cached_property
+    def inner_numba(self):
+        return _make_inner_scalar()
+
+    def mechanical(self, k: int):
+        """The model's SOC-free step at every (engine-speed node, input) for step ``k``."""
+        return ddp_mechanical_step(self.params, self._case, self._omega, self._T_e,
+                                   self.cycle.speed[k], self._accel[k], self.dt, self.options)
+
+    def stage(self, k: int) -> Stage:
+        m = self.mechanical(k)
+        drop = np.where(m.start & self.options.forced_start_soc_drop, self.d_soc, 0.0)
+        return Stage(
+            cost=m.fuel_g * self.params.grams_to_gallons,
+            feasible=m.feasible & self._valid,
+            valid=self._valid,
+            next1=self.outer_grid.snap(m.omega_ce_next),
+            aux=np.stack([m.P_batt, drop], axis=-1),
+        )
+
+    def inner_tables(self) -> np.ndarray:
+        b = self.params.battery
+        s = self.inner_grid.values
+        voc, rdis, rch = pack_maps(b, s)
+        n = len(s)
+        return np.column_stack([voc, rdis, rch, np.full(n, self.dt / b.Q_pack),
+                                np.full(n, b.SOC_min), np.full(n, b.SOC_max)])
+
+    def terminal_cost(self) -> np.ndarray:
+        return np.zeros(len(self.outer_grid) * len(self.inner_grid))   # a PHEV may end anywhere
+
+    def metadata(self) -> dict:
+        speed_hash = hashlib.sha256(np.ascontiguousarray(self.cycle.speed).tobytes()).hexdigest()[:16]
+        return {
+            "params_sha256": self.params.sha256, "cycle": self.cycle.name, "cycle_sha": speed_hash,
+            "dt": self.dt, "mesh": [self.mesh.n_w, self.mesh.n_s, self.mesh.n_T],
+            "options": repr(self.options), "code_version": CODE_VERSION,
+        }
+
