@@ -6,6 +6,8 @@ linear interpolation over the pack maps clamped at their ends, no coulombic effi
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .maps import interp1_clamped
@@ -36,10 +38,20 @@ def battery_state(b: Battery, soc: np.ndarray, p_batt: np.ndarray) -> dict[str, 
     (False where ``V_oc^2 < 4 R P``: the pack cannot deliver that power; current and rate are
     then NaN and the caller must treat the transition as infeasible).
     """
-    soc = np.asarray(soc, dtype=float)
-    p_batt = np.asarray(p_batt, dtype=float)
-    voc, r_dis, r_ch = pack_maps(b, soc)
-    r = np.where(p_batt > 0, r_dis, r_ch)
+    if np.ndim(soc) == 0 and np.ndim(p_batt) == 0:     # one instant (the FMU): Python floats
+        soc, p_batt = float(soc), float(p_batt)
+        rmap = b.r_dis_map if p_batt > 0 else b.r_ch_map
+        voc = float(np.interp(soc, b.voc_map.x, b.voc_map.z))
+        r = float(np.interp(soc, rmap.x, rmap.z))
+        deliverable = voc * voc - 4.0 * r * p_batt >= 0
+        current = float(pack_current(voc, r, p_batt)) if deliverable else math.nan
+        return {"voc": voc, "r": r, "current": current, "soc_dot": -current / b.Q_pack,
+                "deliverable": deliverable}
+    else:
+        soc = np.asarray(soc, dtype=float)
+        p_batt = np.asarray(p_batt, dtype=float)
+        voc, r_dis, r_ch = pack_maps(b, soc)
+        r = np.where(p_batt > 0, r_dis, r_ch)
     deliverable = voc * voc - 4.0 * r * p_batt >= 0
     with np.errstate(invalid="ignore"):
         current = pack_current(voc, r, p_batt)

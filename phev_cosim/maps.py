@@ -13,6 +13,7 @@ Three rules for 2-D maps over (speed, torque):
 """
 from __future__ import annotations
 
+from bisect import bisect_right
 from typing import Literal
 
 import numpy as np
@@ -60,6 +61,8 @@ def lookup2d(m: Map2D, speed: np.ndarray, torque: np.ndarray, rule: Lookup,
     For the nearest rules a query outside the map gets ``outside``; for ``"linear"`` it is
     clamped to the edge (the mask says where).
     """
+    if rule == "linear" and isinstance(speed, float) and isinstance(torque, float):
+        return _linear_scalar(m, float(speed), float(torque))
     speed = np.asarray(speed, dtype=float)
     torque = np.asarray(torque, dtype=float)
     speed, torque = np.broadcast_arrays(speed, torque)
@@ -78,6 +81,26 @@ def lookup2d(m: Map2D, speed: np.ndarray, torque: np.ndarray, rule: Lookup,
         raise ValueError(f"lookup rule: expected one of {LOOKUPS}, got {rule!r}")
     inside = in_i & in_j
     return np.where(inside, m.z[i, j], outside), inside
+
+
+def _bracket_scalar(axis: tuple, x: float) -> tuple[int, float, bool]:
+    n = len(axis)
+    inside = axis[0] <= x <= axis[-1]
+    xc = min(max(x, axis[0]), axis[-1])
+    i = min(max(bisect_right(axis, xc) - 1, 0), n - 2)
+    return i, (xc - axis[i]) / (axis[i + 1] - axis[i]), inside
+
+
+def _linear_scalar(m: Map2D, speed: float, torque: float) -> tuple[float, bool]:
+    """The same bilinear rule as :func:`lookup2d` for one point, without array overhead."""
+    if speed != speed or torque != torque:
+        return float("nan"), False
+    i, wi, a = _bracket_scalar(m.speed_list, speed)
+    j, wj, b = _bracket_scalar(m.torque_list, torque)
+    z = m.z_list
+    val = ((1 - wi) * ((1 - wj) * z[i][j] + wj * z[i][j + 1])
+           + wi * ((1 - wj) * z[i + 1][j] + wj * z[i + 1][j + 1]))
+    return val, a and b
 
 
 def interp1_clamped(m: Map1D, x: np.ndarray) -> np.ndarray:

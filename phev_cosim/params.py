@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -51,6 +52,19 @@ class Map2D:
     z: np.ndarray
     unit: str
     source: str
+
+    # plain-float copies for the FMU's one-point look-ups (maps.lookup2d's scalar path)
+    @cached_property
+    def speed_list(self) -> tuple:
+        return tuple(self.speed.tolist())
+
+    @cached_property
+    def torque_list(self) -> tuple:
+        return tuple(self.torque.tolist())
+
+    @cached_property
+    def z_list(self) -> tuple:
+        return tuple(tuple(r) for r in self.z.tolist())
 
 
 @dataclass(frozen=True)

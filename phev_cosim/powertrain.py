@@ -13,6 +13,7 @@ four cases (thesis 3.4-3.6, A.5-A.8): :data:`OFF2OFF`, :data:`OFF2ON`, :data:`ON
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -77,12 +78,53 @@ class ModelOptions:
         return replace(cls(lookup="linear", mg2_saturation_in_stop=True), **kw)
 
 
+# One instant (the FMU) runs on Python floats: 0-d arrays cost ~1 us an operation, which made
+# the FMU 30x slower. These helpers keep one formula for arrays and scalars alike.
+
+def _scalar(x) -> bool:
+    """One value (not an array)? Cheaper than ``np.ndim`` on this hot path."""
+    return not isinstance(x, np.ndarray) or x.ndim == 0
+
+
+def _num(x):
+    """Float array, or a Python float for one instant."""
+    return float(x) if np.ndim(x) == 0 else np.asarray(x, dtype=float)
+
+
+def _div(a, b):
+    """``a / b`` with IEEE results (inf, NaN) instead of ZeroDivisionError for Python floats."""
+    if isinstance(b, float) and _scalar(a):
+        if b != 0:
+            return a / b
+        return math.copysign(math.inf, a) * math.copysign(1.0, b) if a != 0 else math.nan
+    return a / b
+
+
+def _isfinite(x):
+    return math.isfinite(x) if isinstance(x, float) else np.isfinite(x)
+
+
+def _not(x):
+    return not x if _scalar(x) else ~np.asarray(x)
+
+
+def _sign(x):
+    return float((x > 0) - (x < 0)) if isinstance(x, float) else np.sign(x)
+
+
+def _polyval(coeffs, x):
+    """Horner's rule, as ``np.polyval`` (coefficients highest power first)."""
+    r = 0.0
+    for c in coeffs:
+        r = r * x + c
+    return r
+
+
 def road_load(p: Params, v, v_dot) -> dict[str, np.ndarray]:
     """Road load, power demand and ring speed (SPEC 3; thesis 2.5, 3.8-3.9)."""
     veh, K = p.vehicle, p.transmission.K
-    v = np.asarray(v, dtype=float)
-    v_dot = np.asarray(v_dot, dtype=float)
-    f_roll = np.where(v != 0, veh.mu_roll * veh.m * veh.g, 0.0)  # v != 0 in every case (SPEC 3)
+    v, v_dot = _num(v), _num(v_dot)
+    f_roll = _where(v != 0, veh.mu_roll * veh.m * veh.g, 0.0)  # v != 0 in every case (SPEC 3)
     f_road = f_roll + veh.Cw / veh.R_tire * v + 0.5 * veh.rho_air * veh.A_fr * veh.C_d * v * v
     f_drive = f_road + veh.m * v_dot
     return {
@@ -96,7 +138,16 @@ def road_load(p: Params, v, v_dot) -> dict[str, np.ndarray]:
 
 def _sel(case, a, b, c, d):
     """Pick ``a``..``d`` by case (OFF2OFF, OFF2ON, ON2OFF, ON2ON)."""
+    if _scalar(case):          # one instant (the FMU): no array machinery
+        return (a, b, c, d)[int(case)]
     return np.select([case == OFF2OFF, case == OFF2ON, case == ON2OFF], [a, b, c], d)
+
+
+def _where(cond, a, b):
+    """``np.where`` that stays a cheap scalar for scalar conditions (the FMU's hot path)."""
+    if _scalar(cond):
+        return a if cond else b
+    return np.where(cond, a, b)
 
 
 def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_road, P_dem,
@@ -109,18 +160,18 @@ def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_roa
     t = p.transmission
     R, S, I_e, I_mg1 = t.R, t.S, t.I_e, t.I_mg1
     Ip2, Ipf = p.I_prime_mg2, p.I_prime_f
-    case = np.asarray(case)
-    omega_ce = np.asarray(omega_ce, dtype=float)  # OFF2OFF callers pass 0; a start may be under way
-    T_e = np.where(case == ON2ON, T_e, 0.0)
+    case = int(case) if _scalar(case) else np.asarray(case)
+    omega_ce = _num(omega_ce)  # OFF2OFF callers pass 0; a start may be under way
+    T_e = _where(case == ON2ON, T_e, 0.0)
     omega_s1 = ((R + S) * omega_ce - R * omega_r2) / S  # (2.7)
     with np.errstate(divide="ignore", invalid="ignore"):
         # OFF2OFF (A.5): engine locked at rest.
         ws1d_off = -(R / S) * omega_r2_dot
         den_off = S * omega_s1 - R * omega_r2
         num_off = I_mg1 * ws1d_off * omega_s1 + Ip2 * omega_r2_dot * omega_r2 + T_road * omega_r2 / t.K - P_dem
-        F_off = np.where(omega_r2 == 0, 0.0, num_off / den_off)
+        F_off = _where(omega_r2 == 0, 0.0, _div(num_off, den_off))
         # OFF2ON / ON2OFF (A.6, A.7): engine speed forced, T_e = 0.
-        wced_tr = np.asarray(omega_ce_dot_forced, dtype=float)
+        wced_tr = _num(omega_ce_dot_forced)
         ws1d_tr = ((R + S) * wced_tr - R * omega_r2_dot) / S
         F_tr = -I_e * wced_tr / (R + S)  # (3.31)
         # ON2ON (A.8).
@@ -128,7 +179,7 @@ def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_roa
         den_on = Ipf * omega_s1 + R * omega_r2
         num_on = (T_e * omega_ce + k1 * T_e * omega_s1 - R / S * I_mg1 * omega_s1 * omega_r2_dot
                   + Ip2 * omega_r2 * omega_r2_dot + T_road * omega_r2 / t.K - P_dem)
-        F_on = num_on / den_on
+        F_on = _div(num_on, den_on)
         T_mg1_on = k1 * T_e - R / S * I_mg1 * omega_r2_dot - Ipf * F_on
         wced_on = (T_e - F_on * (R + S)) / I_e
         ws1d_on = (T_mg1_on + F_on * S) / I_mg1
@@ -136,23 +187,23 @@ def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_roa
     F = _sel(case, F_off, F_tr, F_tr, F_on)
     omega_ce_dot = _sel(case, 0.0, wced_tr, wced_tr, wced_on)
     omega_s1_dot = _sel(case, ws1d_off, ws1d_tr, ws1d_tr, ws1d_on)
-    T_mg1 = np.where(case == ON2ON, T_mg1_on, I_mg1 * omega_s1_dot - F * S)
+    T_mg1 = _where(case == ON2ON, T_mg1_on, I_mg1 * omega_s1_dot - F * S)
     # OFF2OFF adds F*R, the others subtract it (A.5-A.8; signs follow from the force's direction).
-    T_mg2_star = Ip2 * omega_r2_dot + T_road / t.K + np.where(case == OFF2OFF, F * R, -F * R)
+    T_mg2_star = Ip2 * omega_r2_dot + T_road / t.K + _where(case == OFF2OFF, F * R, -F * R)
     return {
         "omega_ce": omega_ce, "T_e": T_e, "omega_s1": omega_s1, "F": F,
         "omega_ce_dot": omega_ce_dot, "omega_s1_dot": omega_s1_dot,
-        "T_mg1": T_mg1, "T_mg2_star": T_mg2_star, "fold_denominator": np.where(case == ON2ON, den_on, np.inf),
+        "T_mg1": T_mg1, "T_mg2_star": T_mg2_star, "fold_denominator": _where(case == ON2ON, den_on, np.inf),
     }
 
 
 def mg2_saturate(p: Params, T_mg2_star, omega_r2, apply) -> tuple[np.ndarray, np.ndarray]:
     """M/G2 regenerative saturation and the friction brake (SPEC 4). Returns (T_mg2, T_fb)."""
     m = p.mg2
-    T = np.where(T_mg2_star < m.T_min, m.T_min, T_mg2_star)
+    T = _where(T_mg2_star < m.T_min, m.T_min, T_mg2_star)
     with np.errstate(divide="ignore", invalid="ignore"):
-        T = np.where((T * omega_r2 < m.P_min) & (omega_r2 != 0), m.P_min / omega_r2, T)
-    T = np.where(apply, T, T_mg2_star)
+        T = _where((T * omega_r2 < m.P_min) & (omega_r2 != 0), _div(m.P_min, omega_r2), T)
+    T = _where(apply, T, T_mg2_star)
     return T, p.transmission.K * (T - T_mg2_star)
 
 
@@ -163,8 +214,8 @@ def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptio
     eta1, in1 = lookup2d(p.mg1.efficiency_map, omega_s1, T_mg1, opts.lookup, opts.eff_outside)
     eta2, in2 = lookup2d(p.mg2.efficiency_map, omega_r2, T_mg2, opts.lookup, opts.eff_outside)
     with np.errstate(divide="ignore", invalid="ignore"):
-        PE1 = P1 * eta1 ** (-np.sign(P1))
-        PE2 = P2 * eta2 ** (-np.sign(P2))
+        PE1 = P1 * eta1 ** (-_sign(P1))
+        PE2 = P2 * eta2 ** (-_sign(P2))
     return {"P_mg1": P1, "P_mg2": P2, "eta_mg1": eta1, "eta_mg2": eta2, "PE_mg1": PE1, "PE_mg2": PE2,
             "P_batt": PE1 + PE2, "maps_inside": in1 & in2}
 
@@ -179,9 +230,9 @@ def engine_fuel_rate(p: Params, case, omega_ce, T_e, opts: ModelOptions,
     """
     e = p.engine
     rate, inside = lookup2d(e.fuel_rate_map, omega_ce, T_e, opts.lookup, opts.fuel_outside)
-    rate = np.maximum(rate, e.fuel_idle)
+    rate = max(rate, e.fuel_idle) if _scalar(rate) else np.maximum(rate, e.fuel_idle)
     rate = _sel(case, 0.0, e.fuel_start * transition_scale, e.fuel_stop * transition_scale, rate)
-    return rate, np.where(case == ON2ON, inside, True)
+    return rate, _where(case == ON2ON, inside, True)
 
 
 def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
@@ -192,7 +243,7 @@ def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
     ``T_mg2``, ``T_fb``, powers, ``P_e``, ``current``, ``soc_dot``, ``fuel_rate``, and
     ``viol_<name>`` for each name in :data:`CONSTRAINTS` (True where violated).
     """
-    case = np.asarray(case)
+    case = int(case) if _scalar(case) else np.asarray(case)
     rl = road_load(p, v, v_dot)
     sh = shaft_dynamics(p, case, omega_ce, T_e, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"],
                         rl["P_dem"], omega_ce_dot_forced)
@@ -202,9 +253,10 @@ def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
     fuel, fuel_inside = engine_fuel_rate(p, case, sh["omega_ce"], sh["T_e"], opts, transition_scale)
     bs = battery_state(p.battery, soc, el["P_batt"])
     out = {**rl, **sh, **el, "T_mg2": T_mg2, "T_fb": T_fb, "P_e": sh["T_e"] * sh["omega_ce"],
-           "fuel_rate": fuel, "voc": bs["voc"], "current": bs["current"], "soc_dot": bs["soc_dot"]}
-    viol = instant_violations(p, case, out, np.asarray(soc, dtype=float), bs["deliverable"], opts)
-    viol["map_range"] = ~(el["maps_inside"] & fuel_inside)
+           "fuel_rate": fuel, "voc": bs["voc"], "r_batt": bs["r"], "current": bs["current"],
+           "soc_dot": bs["soc_dot"]}
+    viol = instant_violations(p, case, out, _num(soc), bs["deliverable"], opts)
+    viol["map_range"] = _not(el["maps_inside"] & fuel_inside)
     out.update({f"viol_{k}": v for k, v in viol.items()})
     return out
 
@@ -222,16 +274,16 @@ def instant_violations(p: Params, case, s: dict, soc, deliverable, opts: ModelOp
         "mg2_power": (s["P_mg2"] < m2.P_min) | (s["P_mg2"] > m2.P_max),
         "batt_power": (case != OFF2ON) & ((s["P_batt"] < b.P_min) | (s["P_batt"] > b.P_max)),
         "engine_torque": on & ((s["T_e"] < 0) | (s["T_e"] > e.T_max)
-                               | (s["T_e"] > np.polyval(e.max_torque_polynomial, w))),
+                               | (s["T_e"] > _polyval(e.max_torque_polynomial, w))),
         "engine_speed": ((case == ON2ON) | (case == ON2OFF)) & ((w < e.omega_min) | (w > e.omega_max)),
         "soc": (soc < b.SOC_min) | (soc > b.SOC_max),
-        "pack_power": ~np.asarray(deliverable),
-        "fold": on & ((s["fold_denominator"] <= 0) | (np.abs(s["omega_ce_dot"]) > opts.fold_rate_limit)),
+        "pack_power": _not(deliverable),
+        "fold": on & ((s["fold_denominator"] <= 0) | (abs(s["omega_ce_dot"]) > opts.fold_rate_limit)),
     }
-    finite = np.ones(np.shape(s["P_batt"]), bool)
+    finite = True
     for k in ("F", "T_mg1", "T_mg2", "omega_ce_dot", "omega_s1_dot", "P_batt", "fuel_rate"):
-        finite &= np.isfinite(s[k])
-    v["nonfinite"] = ~finite
+        finite = finite & _isfinite(s[k])
+    v["nonfinite"] = _not(finite)
     return v
 
 
@@ -257,7 +309,7 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
     """
     case = np.asarray(case)
     omega_ce = np.asarray(omega_ce, dtype=float)
-    wdot_forced = np.where(case == OFF2ON, p.engine.omega_rev / dt, np.where(case == ON2OFF, -omega_ce / dt, 0.0))
+    wdot_forced = _where(case == OFF2ON, p.engine.omega_rev / dt, _where(case == ON2OFF, -omega_ce / dt, 0.0))
     s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced)
     w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, s["omega_ce"] + s["omega_ce_dot"] * dt)
     ws1_next = s["omega_s1"] + s["omega_s1_dot"] * dt
@@ -267,7 +319,7 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
         t = p.transmission
         ke = 0.5 * t.I_e * w_next ** 2 + 0.5 * t.I_mg1 * ws1_next ** 2 + 0.5 * p.I_prime_mg2 * wr2_next ** 2
         rule = (np.asarray(v) == 0) & ((case == OFF2OFF) | (case == OFF2ON))
-        P_batt = np.where(rule, 2.0 / dt * ke, P_batt)
+        P_batt = _where(rule, 2.0 / dt * ke, P_batt)
         b = p.battery
         s["viol_batt_power"] = (case != OFF2ON) & ((P_batt < b.P_min) | (P_batt > b.P_max))
     m1, e = p.mg1, p.engine
@@ -281,10 +333,10 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
     for k in DDP_CONSTRAINTS:
         feasible &= ~viol[k]
     bad = ~np.isfinite(P_batt) | ~np.isfinite(w_next)
-    fuel = np.where(np.isfinite(s["fuel_rate"]), s["fuel_rate"], 0.0) * dt
+    fuel = _where(np.isfinite(s["fuel_rate"]), s["fuel_rate"], 0.0) * dt
     return MechanicalStep(
-        P_batt=np.where(bad, 0.0, P_batt), fuel_g=fuel,
-        omega_ce_next=np.where(bad, omega_ce, w_next), start=case == OFF2ON,
+        P_batt=_where(bad, 0.0, P_batt), fuel_g=fuel,
+        omega_ce_next=_where(bad, omega_ce, w_next), start=case == OFF2ON,
         feasible=feasible, violations=viol, signals=s,
     )
 
@@ -301,8 +353,8 @@ def ddp_soc_step(p: Params, soc, P_batt, start, dt: float, d_soc: float,
     bs = battery_state(b, soc, P_batt)
     soc = np.asarray(soc, dtype=float)
     ok = bs["deliverable"]
-    nxt = np.where(ok, soc + np.where(ok, bs["soc_dot"], 0.0) * dt, soc)
+    nxt = _where(ok, soc + _where(ok, bs["soc_dot"], 0.0) * dt, soc)
     if opts.forced_start_soc_drop:
-        nxt = np.where(start, np.minimum(nxt, soc - d_soc), nxt)
+        nxt = _where(start, np.minimum(nxt, soc - d_soc), nxt)
     feas = ok & (soc >= b.SOC_min) & (soc <= b.SOC_max) & (nxt >= b.SOC_min) & (nxt <= b.SOC_max)
     return nxt, feas

@@ -1,0 +1,1 @@
+"""Source of the FMU slave (installed as ``phev_cosim._fmu_src``; bundled by ``build-fmu``)."""

@@ -1,0 +1,116 @@
+"""Build the FMU: bundle the package and the vehicle, then make modelDescription.xml complete.
+
+pythonfmu writes no units and a random GUID, and lists outputs without ``initial``; this module
+adds units (from the ``[unit]`` at the end of each description) with their UnitDefinitions,
+writes a GUID derived from a hash of everything that goes into the FMU (same sources, same
+GUID), and drops the build date. Outputs are declared ``initial=exact`` in the slave, so FMPy's
+validation expects no InitialUnknowns.
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import tempfile
+import uuid
+import zipfile
+from importlib import resources
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+MODEL_NAME = "PhevPowertrain"
+DEFAULT_OUT = Path("build") / f"{MODEL_NAME}.fmu"
+
+# SI base-unit exponents for the units the FMU uses (FMI 2.0 BaseUnit attributes)
+_UNITS = {
+    "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
+    "rad/s": {"rad": 1, "s": -1}, "W": {"kg": 1, "m": 2, "s": -3}, "A": {"A": 1}, "s": {"s": 1},
+    "g": {"kg": 1, "factor": 1e-3}, "g/s": {"kg": 1, "s": -1, "factor": 1e-3}, "L": {"m": 3, "factor": 1e-3},
+    "m": {"m": 1}, "J": {"kg": 1, "m": 2, "s": -2}, "1": {},
+}
+
+
+def _package_dir() -> Path:
+    return Path(str(resources.files("phev_cosim")))
+
+
+def _slave_source() -> Path:
+    return Path(str(resources.files("phev_cosim._fmu_src").joinpath("phev_powertrain.py")))
+
+
+def _copy_package(dst: Path) -> None:
+    shutil.copytree(_package_dir(), dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+
+
+def _fix_model_description(xml: bytes, guid: str) -> bytes:
+    root = ET.fromstring(xml)
+    root.set("guid", "{" + guid + "}")
+    root.attrib.pop("generationDateAndTime", None)
+    used = set()
+    mv = root.find("ModelVariables")
+    index_of = {}
+    for i, sv in enumerate(mv.findall("ScalarVariable"), start=1):
+        index_of[sv.get("name")] = i
+        m = re.search(r"\[([^\]]+)\]\s*$", sv.get("description", ""))
+        real = sv.find("Real")
+        if m and real is not None:
+            unit = m.group(1)
+            if unit not in _UNITS:
+                raise ValueError(f"FMU variable {sv.get('name')}: unit '{unit}' has no definition")
+            real.set("unit", unit)
+            used.add(unit)
+    if used:
+        ud = ET.Element("UnitDefinitions")
+        for u in sorted(used):
+            e = ET.SubElement(ud, "Unit", name=u)
+            base = {k: (repr(v) if k == "factor" else str(v)) for k, v in _UNITS[u].items()}
+            ET.SubElement(e, "BaseUnit", base)
+        children = list(root)
+        pos = next(i for i, c in enumerate(children) if c.tag in ("LogCategories", "DefaultExperiment", "ModelVariables"))
+        root.insert(pos, ud)
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = None) -> Path:
+    """Build the FMU at ``out`` (default ``build/PhevPowertrain.fmu``) for a vehicle file."""
+    from pythonfmu.builder import FmuBuilder
+
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="phev_fmu_") as tmp:
+        tmp = Path(tmp)
+        script = tmp / "phev_powertrain.py"
+        shutil.copy2(_slave_source(), script)
+        pkg = tmp / "phev_cosim"
+        _copy_package(pkg)
+        project = [pkg]
+        if params_file is not None:
+            from .params import load_params
+            load_params(params_file)                       # fail here, not inside a host
+            shutil.copy2(params_file, tmp / "vehicle.json")
+            project.append(tmp / "vehicle.json")
+        built = FmuBuilder.build_FMU(script, dest=out, project_files=project)
+        # GUID from the content of every file but the model description (whose GUID it is)
+        h = hashlib.sha256()
+        with zipfile.ZipFile(built) as z:
+            names = sorted(n for n in z.namelist() if n != "modelDescription.xml")
+            files = {n: z.read(n) for n in z.namelist()}
+        for n in names:
+            h.update(n.encode())
+            h.update(files[n])
+        md = files["modelDescription.xml"]
+        md_no_date = re.sub(rb'generationDateAndTime="[^"]*"', b"", md)
+        md_no_date = re.sub(rb'guid="[^"]*"', b"", md_no_date)
+        h.update(md_no_date)
+        guid = str(uuid.UUID(h.hexdigest()[:32]))
+        files["modelDescription.xml"] = _fix_model_description(md, guid)
+        tmp_zip = out.with_suffix(".tmp")
+        with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
+            for n in sorted(files):
+                info = zipfile.ZipInfo(n, date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, files[n])
+        tmp_zip.replace(out)
+    return out

@@ -1,0 +1,111 @@
+"""The DDP against brute force, the two engines against each other, partitions, storage."""
+import itertools
+
+import numpy as np
+import pytest
+
+from ddp import MemoryBudgetError, Solution, SolutionMismatch, solve
+from phev_cosim.forward import forward_pass
+from phev_cosim.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, ddp_mechanical_step, ddp_soc_step
+from phev_cosim.problem import INFEASIBLE_COST, MeshSpec, PHEVProblem
+
+TINY = MeshSpec(n_w=10, n_s=25, n_T=3, buffer_w=1, buffer_s=2)
+
+
+@pytest.fixture(scope="module")
+def tiny(params, udds):
+    # seconds 15..21 of UDDS: standing, then the first launch (a start from rest is possible)
+    win = udds.window(15, 22)
+    assert win.speed[0] == 0 and win.speed[-1] > 0
+    return PHEVProblem(params, win, TINY)
+
+
+def _nearest_upper(grid, x):
+    """Independent snap: nearest node by distance, ties to the upper node, clamped."""
+    d = np.abs(grid[None, :] - np.asarray(x)[:, None])
+    m = d.min(axis=1, keepdims=True)
+    return np.where(d == m, np.arange(len(grid))[None, :], -1).max(axis=1)
+
+
+def brute_force_cost(prob):
+    """Every input sequence from every state, simulated with the model and nearest-node snapping."""
+    p, opt, cyc = prob.params, prob.options, prob.cycle
+    W, S, T = prob.outer_grid.values, prob.inner_grid.values, prob.trq_vec
+    nu, N = prob.n_inputs, prob.n_steps
+    seqs = np.array(list(itertools.product(range(nu), repeat=N)))           # (n_seq, N)
+    iw0, is0 = np.meshgrid(np.arange(len(W)), np.arange(len(S)), indexing="ij")
+    iw = np.repeat(iw0.ravel(), len(seqs))
+    i_s = np.repeat(is0.ravel(), len(seqs))
+    useq = np.tile(seqs, (iw0.size, 1))
+    total = np.zeros(len(iw))
+    alive = np.ones(len(iw), bool)
+    for k in range(N):
+        u = useq[:, k]
+        off = iw == 0
+        case = np.where(off, np.where(u == 0, OFF2OFF, OFF2ON), np.where(u == 0, ON2OFF, ON2ON))
+        invalid = off & (u >= 2)
+        T_e = np.where(off | (u == 0), 0.0, T[np.maximum(u - 1, 0)])
+        m = ddp_mechanical_step(p, case, W[iw], T_e, cyc.speed[k], cyc.accel[k], prob.dt, opt)
+        soc_n, ok = ddp_soc_step(p, S[i_s], m.P_batt, m.start, prob.dt, prob.d_soc, opt)
+        step = m.fuel_g * p.grams_to_gallons + np.where(m.feasible & ok, 0.0, INFEASIBLE_COST)
+        total = np.where(alive & invalid, total + INFEASIBLE_COST, np.where(alive, total + step, total))
+        alive &= ~invalid
+        iw = np.where(alive, _nearest_upper(W, m.omega_ce_next), iw)
+        i_s = np.where(alive, _nearest_upper(S, soc_n), i_s)
+    return total.reshape(iw0.size, len(seqs)).min(axis=1)
+
+
+def test_brute_force_matches_ddp(tiny):
+    expected = brute_force_cost(tiny)
+    for engine in ("numpy", "numba"):
+        sol = solve(tiny, engine=engine)
+        assert np.allclose(sol.c2g0, expected, rtol=1e-12, atol=1e-12), engine
+    assert np.sum(expected < 1000) > 20          # the test means something: many feasible starts
+
+
+def test_engines_agree(params, udds):
+    for mesh, window in ((MeshSpec(n_s=61, n_T=10), (0, 400)), (MeshSpec(n_w=20, n_s=121, n_T=20), (150, 700))):
+        prob = PHEVProblem(params, udds.window(*window), mesh)
+        a = solve(prob, engine="numpy", store_all_c2g=True)
+        b = solve(prob, engine="numba", store_all_c2g=True)
+        assert np.allclose(a.c2g0, b.c2g0, rtol=1e-9, atol=0)
+        assert np.mean(a.policy == b.policy) > 0.9999
+
+
+def test_memory_budget_does_not_change_answer(params, udds):
+    prob = PHEVProblem(params, udds.window(0, 120), MeshSpec(n_s=221, n_T=20))
+    big = solve(prob, engine="numpy")
+    small = solve(prob, engine="numpy", memory_budget=16 * 2**20)
+    assert big.meta["partitions"] == 1 and small.meta["partitions"] >= 3
+    assert small.meta["peak_estimate_bytes"] <= 16 * 2**20
+    assert np.array_equal(big.c2g0, small.c2g0) and np.array_equal(big.policy, small.policy)
+
+
+def test_too_small_budget_fails_up_front(params, udds):
+    prob = PHEVProblem(params, udds.window(0, 100), MeshSpec(n_s=221))
+    with pytest.raises(MemoryBudgetError, match=r"at least [0-9.]+ MiB is needed"):
+        solve(prob, engine="numpy", memory_budget=100_000)
+
+
+def test_solution_roundtrip_and_mismatch(params, udds, tmp_path):
+    prob = PHEVProblem(params, udds.window(0, 60), MeshSpec(n_s=41, n_T=5))
+    sol = solve(prob)
+    assert sol.policy.dtype == np.uint8
+    f = sol.save(tmp_path / "s.npz")
+    back = Solution.load(f, expect=prob.metadata())
+    assert np.array_equal(back.policy, sol.policy) and np.array_equal(back.c2g0, sol.c2g0)
+    other = PHEVProblem(params, udds.window(0, 60), MeshSpec(n_s=61, n_T=5))
+    with pytest.raises(SolutionMismatch, match="solved for mesh"):
+        Solution.load(f, expect=other.metadata())
+
+
+def test_forward_pass_books_what_the_recursion_booked(params, udds):
+    """From the best start, the forward pass's summed costs equal the cost-to-go at that node."""
+    prob = PHEVProblem(params, udds.window(0, 300), MeshSpec(n_s=121, n_T=20))
+    sol = solve(prob)
+    df, s = forward_pass(prob, sol, 0.6)
+    i2 = prob.inner_grid.snap(0.6)
+    assert s["fuel_gal"] == pytest.approx(sol.c2g0.reshape(sol.n1, sol.n2)[:, i2].min(), rel=1e-12)
+    assert s["feasible"] and len(df) == prob.n_steps
+    assert s["distance_mi"] == pytest.approx(udds.window(0, 300).distance_mi)
+    assert s["engine_starts"] == int((df["case"] == "OFF2ON").sum())
