@@ -53,8 +53,6 @@ class PhevPowertrain(Fmi2Slave):
         self.register_variable(Boolean("engine_on0", causality=P, variability=fix,
                                        description="engine running at the start"))
         out = {
-            "soc": ("soc", "state of charge [1]"),
-            "omega_ce": ("omega_ce", "engine (carrier) speed [rad/s]"),
             "omega_mg1": ("omega_s1", "M/G1 (sun) speed [rad/s]"),
             "omega_mg2": ("omega_r2", "M/G2 (ring) speed [rad/s]"),
             "T_mg1": ("T_mg1", "M/G1 torque [N.m]"),
@@ -73,6 +71,8 @@ class PhevPowertrain(Fmi2Slave):
                                      getter=(lambda k=key: float(self._sim.outputs.get(k, 0.0)))))
         st = lambda: self._sim.state  # noqa: E731
         for fmi_name, getter, desc in (
+            ("soc", lambda: st().soc, "state of charge [1]"),
+            ("omega_ce", lambda: st().omega_ce, "engine (carrier) speed [rad/s]"),
             ("fuel_mass", lambda: st().fuel_g, "fuel burnt so far [g]"),
             ("fuel_volume", lambda: st().fuel_g / 1000.0 / self._params.rho_fuel * 1000.0, "fuel burnt so far [L]"),
             ("distance", lambda: st().distance_m, "distance driven so far [m]"),

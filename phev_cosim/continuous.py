@@ -181,6 +181,8 @@ class PowertrainSimulator:
         ok = True
         for c in CONSTRAINTS:
             bad = bool(r[f"viol_{c}"])
+            if c == "engine_speed" and s.mode == MODE_STOPPING and s.mode_timer > 0:
+                bad = False   # a stop is checked at its start (A.7); the spin-down passes 1000 rpm
             if bad:
                 ok = False
                 s.violation_time[c] += seg

@@ -109,7 +109,7 @@ def _not(x):
 
 
 def _sign(x):
-    return float((x > 0) - (x < 0)) if isinstance(x, float) else np.sign(x)
+    return float(x > 0) - float(x < 0) if isinstance(x, float) else np.sign(x)
 
 
 def _polyval(coeffs, x):
