@@ -8,7 +8,8 @@ what depends on the state:
   (:class:`Stage`): the step cost, the next outer index, a feasibility flag, a validity flag
   and a few auxiliary numbers handed to the inner part;
 - the **inner** part maps ``(aux, x2)`` to ``(x2_next, ok)``; it is given twice, as a NumPy
-  function over arrays and as a numba scalar function, which must compute the same numbers.
+  function over arrays and as a numba function over one row of the inner mesh, which must
+  compute the same numbers.
 
 The total cost of state ``x`` and input ``u`` at step ``k`` is
 
@@ -64,7 +65,7 @@ class SeparableProblem(Protocol):
         ...
 
     inner_numpy: Callable       # (aux (..., n_aux), x2 (...), tab (..., n_tab)) -> (x2_next, ok)
-    inner_numba: Callable       # numba njit: (aux, i1, u, x2, tab, i2) -> (x2_next, ok), reading aux[i1, u] and tab[i2]
+    inner_numba: Callable       # numba njit: (aux_u, x2vals, tab.T, out_x2n, out_ok) for one (i1, u), all inner nodes
 
     def terminal_cost(self) -> np.ndarray:
         """Cost at the last sample per state, shape ``(n1 * n2,)``."""

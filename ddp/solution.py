@@ -35,6 +35,13 @@ class Solution:
     n2: int
     meta: dict = field(default_factory=dict)
     c2g: np.ndarray | None = None
+    feasible: np.ndarray | None = None    # packed bits per step: cost-to-go below the penalty
+
+    def feasible_at(self, k: int) -> np.ndarray:
+        """Boolean mask over states: the cost-to-go at step ``k`` is below the infeasibility cost."""
+        if self.feasible is None:
+            raise ValueError("this solution was solved without store_feasible=True")
+        return np.unpackbits(self.feasible[k], count=self.n1 * self.n2).astype(bool)
 
     @property
     def n_steps(self) -> int:
@@ -46,6 +53,8 @@ class Solution:
         arrays = {"policy": self.policy, "c2g0": self.c2g0, "shape": np.array([self.n1, self.n2])}
         if self.c2g is not None:
             arrays["c2g"] = self.c2g
+        if self.feasible is not None:
+            arrays["feasible"] = self.feasible
         with open(path, "wb") as f:
             np.savez(f, meta=np.array(json.dumps(self.meta, sort_keys=True, default=str)), **arrays)
         return path
@@ -58,7 +67,8 @@ class Solution:
             z = np.load(path, allow_pickle=False)
             meta = json.loads(str(z["meta"]))
             n1, n2 = (int(a) for a in z["shape"])
-            sol = cls(z["policy"], z["c2g0"], n1, n2, meta, z["c2g"] if "c2g" in z.files else None)
+            sol = cls(z["policy"], z["c2g0"], n1, n2, meta, z["c2g"] if "c2g" in z.files else None,
+                      z["feasible"] if "feasible" in z.files else None)
         except (OSError, KeyError, ValueError) as e:
             raise SolutionMismatch(f"{path}: not a phev-cosim DDP solution ({e})") from None
         for key, want in (expect or {}).items():

@@ -23,7 +23,7 @@ def _rss_peak_bytes() -> int:
 
 def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba",
           memory_budget: int | None = None, store_all_c2g: bool = False, progress: bool = False,
-          prune: bool = True) -> Solution:
+          prune: bool = True, store_feasible: bool = False) -> Solution:
     """Solve ``problem`` backwards from its terminal cost.
 
     Parameters
@@ -31,6 +31,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     engine : "numba" (fused parallel kernel) or "numpy" (the thesis's partitioned arrays)
     memory_budget : bytes for storage plus one partition (default: half the available RAM)
     store_all_c2g : keep the cost-to-go of every step (float32) in the solution
+    store_feasible : keep, per step, which states have a cost-to-go below the penalty (1 bit each)
     progress : show a progress bar over time steps
     prune : numba engine only; skip inputs whose lower bound cannot win (exact)
     """
@@ -42,6 +43,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     fixed = N * n_states * pdt.itemsize + 3 * n_states * 8
     if store_all_c2g:
         fixed += (N + 1) * n_states * 4
+    n_bytes_bits = (n_states + 7) // 8
+    if store_feasible:
+        fixed += N * n_bytes_bits
     budget = default_budget() if memory_budget is None else int(memory_budget)
     per_pair = 160 if engine == "numpy" else 0
     plan: PartitionPlan = plan_partitions(n_states, nu, fixed, budget, max(per_pair, 1))
@@ -50,6 +54,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
 
     policy = np.empty((N, n_states), dtype=pdt)
     c2g_all = np.empty((N + 1, n_states), np.float32) if store_all_c2g else None
+    feas_bits = np.empty((N, n_bytes_bits), np.uint8) if store_feasible else None
     c2g = np.ascontiguousarray(problem.terminal_cost(), dtype=np.float64)
     if c2g.shape != (n_states,):
         raise ValueError(f"terminal_cost: expected shape {(n_states,)}, got {c2g.shape}")
@@ -89,6 +94,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         c2g, out = out, c2g
         if c2g_all is not None:
             c2g_all[k] = c2g
+        if feas_bits is not None:
+            feas_bits[k] = np.packbits(c2g < penalty)
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -111,4 +118,4 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         "seconds_per_step": wall / max(N, 1),
         "n_states": n_states, "n_inputs": nu, "n_steps": N,
     }
-    return Solution(policy, c2g.copy(), n1, n2, meta, c2g_all)
+    return Solution(policy, c2g.copy(), n1, n2, meta, c2g_all, feas_bits)

@@ -129,6 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="build/study", help="output folder (default build/study)")
     p.set_defaults(func=cmd_study)
 
+    from . import cli_fmu
+    cli_fmu.register(sub)
     return ap
 
 

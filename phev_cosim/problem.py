@@ -3,7 +3,7 @@
 Outer state: engine speed (node 0 = off). Inner state: SOC. Input 0 = engine off; input
 ``j = 1..n_T`` = engine on at ``T_e = trq_vec[j-1]``. The mechanical part of a step depends on
 ``(omega_ce, input, k)`` only (:func:`powertrain.ddp_mechanical_step`); the pack update runs per
-SOC node (:func:`inner_numpy` / :func:`inner_scalar`).
+SOC node (:func:`inner_numpy` and its numba twin from :func:`_make_inner_row`).
 """
 from __future__ import annotations
 
@@ -77,7 +77,7 @@ def input_cases(n_w: int, n_T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 # tab columns per SOC node: V_oc, R_dis, R_ch, dt/Q_pack, SOC_min, SOC_max; aux: P_batt, drop.
 
 def inner_numpy(aux, soc, tab):
-    """SOC_next and pack feasibility for arrays (same arithmetic as :func:`inner_scalar`)."""
+    """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``inner_row``)."""
     P = aux[..., 0]
     drop = aux[..., 1]
     voc, rdis, rch, dtq, lo, hi = (tab[..., i] for i in range(6))
@@ -93,29 +93,32 @@ def inner_numpy(aux, soc, tab):
 
 
 @lru_cache(maxsize=1)  # compile once per process; every problem shares it
-def _make_inner_scalar():
+def _make_inner_row():
     import numba
     current = numba.njit(inline="always")(pack_current)
 
-    @numba.njit(inline="always")
-    def inner_scalar(aux, i1, u, soc, tab, i2):
-        P = aux[i1, u, 0]
-        drop = aux[i1, u, 1]
-        voc = tab[i2, 0]
-        r = tab[i2, 1] if P > 0 else tab[i2, 2]
-        lo = tab[i2, 4]
-        hi = tab[i2, 5]
-        disc = voc * voc - 4.0 * r * P
-        deliv = disc >= 0
-        nxt = soc
-        if deliv:
-            nxt = soc - current(voc, r, P) * tab[i2, 3]
-        if drop > 0 and soc - drop < nxt:
-            nxt = soc - drop
-        ok = deliv and soc >= lo and soc <= hi and nxt >= lo and nxt <= hi
-        return nxt, ok
+    @numba.njit(error_model="numpy")
+    def inner_row(aux_u, soc, tab_t, out_next, out_ok):
+        # tab_t is inner_tables() transposed: one contiguous row per column (vectorises)
+        P = aux_u[0]
+        drop = aux_u[1]
+        voc = tab_t[0]
+        r = tab_t[1] if P > 0 else tab_t[2]
+        dtq = tab_t[3, 0]
+        lo = tab_t[4, 0]
+        hi = tab_t[5, 0]
+        for i in range(soc.shape[0]):
+            s = soc[i]
+            v = voc[i]
+            rr = r[i]
+            deliv = v * v - 4.0 * rr * P >= 0
+            nxt = s - current(v, rr, P) * dtq if deliv else s
+            if drop > 0 and s - drop < nxt:
+                nxt = s - drop
+            out_next[i] = nxt
+            out_ok[i] = deliv and s >= lo and s <= hi and nxt >= lo and nxt <= hi
 
-    return inner_scalar
+    return inner_row
 
 
 class PHEVProblem:
@@ -154,7 +157,7 @@ class PHEVProblem:
 
     @cached_property
     def inner_numba(self):
-        return _make_inner_scalar()
+        return _make_inner_row()
 
     def mechanical(self, k: int):
         """The model's SOC-free step at every (engine-speed node, input) for step ``k``."""

@@ -1,0 +1,69 @@
+"""CLI commands about the FMU: build it, measure its step-size convergence."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def cmd_build_fmu(a) -> int:
+    from .fmu_build import build_fmu
+    from fmpy.validation import validate_fmu
+    out = build_fmu(a.out, a.params)
+    problems = validate_fmu(str(out))
+    print(f"built {out}")
+    for p in problems:
+        print(f"FMPy validation: {p}", file=sys.stderr)
+    return 1 if problems else 0
+
+
+def cmd_fmu_convergence(a) -> int:
+    import time
+    import numpy as np
+    import pandas as pd
+    from .cli import machine_description
+    from .cycles import load_cycle
+    from .fmu_build import build_fmu
+    from .fmu_run import FmuRunner, run_schedule
+    cycle = load_cycle(a.cycle)
+    fmu = build_fmu(Path(a.out) / "PhevPowertrain.fmu")
+    on = (cycle.speed[:-1] > 12.0) & (cycle.speed[:-1] < 20.0)
+    T = np.full(on.shape, 60.0)
+    rows = []
+    for h in a.h:
+        t0 = time.perf_counter()
+        with FmuRunner(fmu, {"soc0": 0.6, "h": h}) as r:
+            df = run_schedule(r, cycle.speed, cycle.accel, on, T)
+        last = df.iloc[-1]
+        rows.append({"h_s": h, "soc_final": last["soc"], "fuel_g": last["fuel_mass"],
+                     "E_batt_kJ": last["E_batt"] / 1e3, "distance_m": last["distance"],
+                     "wall_s": time.perf_counter() - t0})
+    res = pd.DataFrame(rows)
+    for col in ("soc_final", "fuel_g"):
+        res[f"{col}_change"] = res[col].diff().abs()
+    cmd = "python -m phev_cosim " + " ".join(sys.argv[1:])
+    lines = [f"Command: `{cmd}`", "", f"Machine: {machine_description()}", "",
+             f"Cycle {cycle.name}; engine on between 12 and 20 m/s at 60 N*m; SOC_0 = 0.6.", "",
+             "| h (s) | final SOC | change from previous h | fuel (g) | change | E_batt (kJ) | distance (m) | wall (s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for d in res.to_dict("records"):
+        lines.append(f"| {d['h_s']:g} | {d['soc_final']:.9f} | {d['soc_final_change']:.3e} | {d['fuel_g']:.6f} | "
+                     f"{d['fuel_g_change']:.3e} | {d['E_batt_kJ']:.3f} | {d['distance_m']:.3f} | {d['wall_s']:.1f} |")
+    text = "\n".join(lines) + "\n"
+    Path(a.out).mkdir(parents=True, exist_ok=True)
+    (Path(a.out) / "fmu_convergence.md").write_text(text)
+    res.to_csv(Path(a.out) / "fmu_convergence.csv", index=False)
+    print(text)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("build-fmu", help="build the FMI 2.0 co-simulation FMU and validate it with FMPy")
+    p.add_argument("--out", default="build/PhevPowertrain.fmu", help="FMU file (default build/PhevPowertrain.fmu)")
+    p.add_argument("--params", default=None, help="vehicle parameter JSON to bundle (default: the thesis vehicle)")
+    p.set_defaults(func=cmd_build_fmu)
+
+    p = sub.add_parser("fmu-convergence", help="run the FMU on a cycle at several internal steps h and tabulate")
+    p.add_argument("--cycle", default="udds", help="cycle (default udds)")
+    p.add_argument("--h", type=float, nargs="+", default=[0.1, 0.01, 0.001], help="internal steps (s)")
+    p.add_argument("--out", default="build/fmu_convergence", help="output folder")
+    p.set_defaults(func=cmd_fmu_convergence)
