@@ -47,10 +47,12 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     if store_feasible:
         fixed += N * n_bytes_bits
     budget = default_budget() if memory_budget is None else int(memory_budget)
-    per_pair = 160 if engine == "numpy" else 0
-    plan: PartitionPlan = plan_partitions(n_states, nu, fixed, budget, max(per_pair, 1))
-    if engine == "numba":
-        plan = PartitionPlan(n_states, nu, budget, fixed, 0, 1, n_states)
+    if engine == "numpy":
+        plan: PartitionPlan = plan_partitions(n_states, nu, fixed, budget)
+    else:
+        # the fused kernel keeps only a few rows per thread: the storage is what must fit
+        plan = plan_partitions(n_states, 1, fixed, budget, bytes_per_pair=64)
+        plan = PartitionPlan(n_states, nu, budget, fixed, 64, 1, n_states)
 
     policy = np.empty((N, n_states), dtype=pdt)
     c2g_all = np.empty((N + 1, n_states), np.float32) if store_all_c2g else None

@@ -91,6 +91,62 @@ def cmd_study(a) -> int:
     return 0
 
 
+def cmd_validate(a) -> int:
+    import time
+    from .report import write_report
+    from .validate import ValidationConfig, gaps, run_validation
+    if not a.soc0:
+        raise ValueError("--soc0: give at least one initial SOC")
+    pts = tuple(a.soc_points)
+    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, soc_points=pts,
+                           soc0s=tuple(a.soc0), mode=a.mode, h=a.h, h_check=not a.no_h_check,
+                           lookup=a.lookup, forced_start_soc_drop=not a.no_start_drop,
+                           standstill_ke_rule=not a.no_standstill_rule, mid_step_speed=a.mid_step,
+                           n_w=a.omega_points, n_T=a.torque_points,
+                           workers=a.workers, cache_dir=a.cache_dir,
+                           fmu=str(Path(a.out) / "PhevPowertrain.fmu"),
+                           trajectories_for=tuple(sorted({min(pts), max(pts)})),
+                           h_check_for=None if a.h_check_all else tuple(sorted({min(pts), max(pts)})))
+    from .cycles import load_cycle
+    from .params import load_params
+    load_params(a.params), load_cycle(a.cycle, unit=a.cycle_unit)     # fail early on bad input
+    t0 = time.perf_counter()
+    df, trajs = run_validation(cfg, progress=not a.no_progress)
+    wall = time.perf_counter() - t0
+    cmd = "python -m phev_cosim " + " ".join(sys.argv[1:])
+    report = write_report(df, trajs, cfg, a.out, cmd, machine_description(), wall)
+    g = gaps(df) if len(set(cfg.soc0s)) > 1 else None
+    print(f"report: {report} ({wall:.0f} s)")
+    if g is not None:
+        print(g.to_string(index=False, float_format=lambda x: f"{x:.4f}"))
+        if a.tolerance is not None:
+            dense = g.iloc[-1]
+            ok = abs(dense["depletion_gap"]) * 100 <= a.tolerance and abs(dense["cc_fuel_gap"]) * 100 <= a.tolerance
+            print(f"densest mesh ({int(dense['soc_points'])}): depletion gap {dense['depletion_gap']:+.1%}, "
+                  f"charge-corrected fuel gap {dense['cc_fuel_gap']:+.1%}: "
+                  f"{'within' if ok else 'NOT within'} {a.tolerance:g}%")
+            return 0 if ok else 1
+    return 0
+
+
+def cmd_bench(a) -> int:
+    from .bench import bench_markdown, bench_plot, default_cases, run_bench
+    from .cycles import load_cycle
+    from .params import load_params
+    params, cycle = load_params(a.params), load_cycle("udds")
+    window = (a.window_start, a.window_start + a.window_steps + 1)
+    df = run_bench(params, cycle, default_cases(a.quick), window, progress=not a.no_progress)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cmd = "python -m phev_cosim " + " ".join(sys.argv[1:])
+    md = bench_markdown(df, cmd, machine_description(), window)
+    df.to_csv(out / "bench.csv", index=False)
+    (out / "bench.md").write_text(md)
+    bench_plot(df, out / "bench_scaling.png")
+    print(md)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from ddp import ENGINES
     from .maps import LOOKUPS
@@ -128,6 +184,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help="SOC meshes, start:step:stop or a list (default 221:200:1621)")
     p.add_argument("--out", default="build/study", help="output folder (default build/study)")
     p.set_defaults(func=cmd_study)
+
+    p = sub.add_parser("validate", help="the main job: replay the DDP's policy through the FMU for each SOC mesh and report the gaps")
+    _common(p)
+    p.add_argument("--soc-points", type=_soc_points, default=_soc_points("221:200:1621"),
+                   help="SOC meshes, start:step:stop or a list (default 221:200:1621)")
+    p.add_argument("--soc0", type=float, nargs="+", default=[0.8, 0.3], help="initial SOCs (default 0.8 0.3)")
+    p.add_argument("--mode", choices=("closed", "open"), default="closed", help="replay mode (default closed loop)")
+    p.add_argument("--h", type=float, default=0.01, help="FMU internal step, s (default 0.01)")
+    p.add_argument("--no-h-check", action="store_true", help="skip the second replay at 2h that checks convergence in h")
+    p.add_argument("--h-check-all", action="store_true", help="check convergence in h on every mesh (default: coarsest and densest)")
+    p.add_argument("--lookup", choices=LOOKUPS, default="nearest", help="DDP map look-up rule (default nearest)")
+    p.add_argument("--omega-points", type=int, default=50, help="DDP engine-speed mesh points incl. 'off' (default 50)")
+    p.add_argument("--torque-points", type=int, default=50, help="DDP engine-torque mesh points (default 50)")
+    p.add_argument("--no-start-drop", action="store_true", help="DDP without the forced SOC drop at a start (SPEC 6, artefact 1)")
+    p.add_argument("--no-standstill-rule", action="store_true", help="DDP without the kinetic-energy rule at v = 0 (SPEC 6, artefact 2)")
+    p.add_argument("--mid-step", action="store_true", help="DDP steps evaluated at mid-step speed (energy-consistent, SPEC 9 suspect 3)")
+    p.add_argument("--tolerance", type=float, default=None, metavar="PCT",
+                   help="exit 1 unless the densest mesh's gaps (depletion from the highest SOC_0, charge-corrected fuel from the lowest) are within PCT percent")
+    p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    p.add_argument("--cache-dir", default="build/cache", help="DDP solution cache (default build/cache)")
+    p.add_argument("--out", default="build/validation", help="report folder (default build/validation)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("bench", help="benchmark the DDP engines (thesis gamma, evaluations/s, memory, scaling)")
+    p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")
+    p.add_argument("--quick", action="store_true", help="tiny meshes only (the CI smoke test)")
+    p.add_argument("--window-start", type=int, default=600, help="first UDDS step of the timed window (default 600)")
+    p.add_argument("--window-steps", type=int, default=30, help="decision steps timed per case (default 30)")
+    p.add_argument("--out", default="build/bench", help="output folder (default build/bench)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_bench)
 
     from . import cli_fmu
     cli_fmu.register(sub)

@@ -53,6 +53,10 @@ class ModelOptions:
         Values a nearest-rule lookup returns outside a map (0.1 and 1e6 g/s, A.5-A.8).
     fold_rate_limit : float
         ``|omega_ce_dot|`` (rad/s^2) above which ON2ON counts as being on the fold (SPEC 9).
+    mid_step_speed : bool
+        DDP only: evaluate a step at the mid-step speed ``v + a dt / 2`` instead of the start
+        speed, so the booked kinetic energy ``m a v_mid dt`` is the exact change over the step
+        (SPEC 9, suspect 3). Off in the thesis variant.
     """
 
     lookup: str = "nearest"
@@ -62,6 +66,7 @@ class ModelOptions:
     eff_outside: float = 0.1
     fuel_outside: float = 1e6
     fold_rate_limit: float = 500.0
+    mid_step_speed: bool = False
 
     def __post_init__(self) -> None:
         if self.lookup not in LOOKUPS:
@@ -309,14 +314,20 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
     """
     case = np.asarray(case)
     omega_ce = np.asarray(omega_ce, dtype=float)
+    if opts.mid_step_speed:
+        v = np.asarray(v, dtype=float) + 0.5 * np.asarray(v_dot, dtype=float) * dt
     wdot_forced = _where(case == OFF2ON, p.engine.omega_rev / dt, _where(case == ON2OFF, -omega_ce / dt, 0.0))
     s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced)
     w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, s["omega_ce"] + s["omega_ce_dot"] * dt)
-    ws1_next = s["omega_s1"] + s["omega_s1_dot"] * dt
-    wr2_next = s["omega_r2"] + s["omega_r2_dot"] * dt
+    # end-of-step M/G speeds: from the step's start, or from mid-step in the mid-step variant
+    # (the M/G1 speed also moves with the engine's, which starts at its node)
+    tail = 0.5 * dt if opts.mid_step_speed else dt
+    t = p.transmission
+    wr2_next = s["omega_r2"] + s["omega_r2_dot"] * tail
+    ws1_next = ((t.R + t.S) * w_next - t.R * wr2_next) / t.S if opts.mid_step_speed else \
+        s["omega_s1"] + s["omega_s1_dot"] * dt
     P_batt = s["P_batt"]
     if opts.standstill_ke_rule:
-        t = p.transmission
         ke = 0.5 * t.I_e * w_next ** 2 + 0.5 * t.I_mg1 * ws1_next ** 2 + 0.5 * p.I_prime_mg2 * wr2_next ** 2
         rule = (np.asarray(v) == 0) & ((case == OFF2OFF) | (case == OFF2ON))
         P_batt = _where(rule, 2.0 / dt * ke, P_batt)

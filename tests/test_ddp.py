@@ -109,3 +109,9 @@ def test_forward_pass_books_what_the_recursion_booked(params, udds):
     assert s["feasible"] and len(df) == prob.n_steps
     assert s["distance_mi"] == pytest.approx(udds.window(0, 300).distance_mi)
     assert s["engine_starts"] == int((df["case"] == "OFF2ON").sum())
+
+
+def test_numba_storage_must_fit_budget(params, udds):
+    prob = PHEVProblem(params, udds.window(0, 100), MeshSpec(n_s=221))
+    with pytest.raises(MemoryBudgetError, match="MiB is needed"):
+        solve(prob, engine="numba", memory_budget=100_000)

@@ -1,0 +1,38 @@
+"""The one-second DDP step's energy against the exact integral over a constant-acceleration step
+(SPEC 9, suspect 3): the thesis's start-of-step evaluation misses 0.5 m a^2 dt of kinetic energy;
+the mid-step variant books it."""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from phev_cosim.fmu_run import FmuRunner
+from phev_cosim.powertrain import OFF2OFF, ModelOptions, ddp_mechanical_step, road_load
+
+
+@pytest.mark.parametrize("v0, a", [(5.0, 1.5), (10.0, -2.0), (14.0, 0.8)])
+def test_wheel_energy_of_one_step(params, v0, a):
+    dt = 1.0
+    exact, _ = quad(lambda t: float(road_load(params, v0 + a * t, a)["P_dem"]), 0.0, dt)
+    start = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, v0, a, dt, ModelOptions.thesis())
+    mid = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, v0, a, dt, ModelOptions.thesis(mid_step_speed=True))
+    booked_start = float(start.signals["P_dem"]) * dt
+    booked_mid = float(mid.signals["P_dem"]) * dt
+    missed = 0.5 * params.vehicle.m * a * a * dt
+    # kinetic part alone: m a v booked at the start speed vs m a times the exact mean speed
+    kin_booked = float(start.signals["P_dem"] - start.signals["F_road"] * v0) * dt
+    kin_exact = params.vehicle.m * a * (v0 + 0.5 * a * dt) * dt
+    assert kin_exact - kin_booked == pytest.approx(missed, rel=1e-9)     # the thesis's miss, by hand
+    assert exact - booked_start > 0.9 * missed if a > 0 else exact - booked_start > 0
+    assert abs(booked_mid - exact) < 0.01 * missed                        # midpoint: only road-load curvature
+
+def test_mid_step_battery_energy_matches_fmu(params, fmu_path):
+    """EV launch step 5 -> 6.5 m/s: the DDP's P_batt dt (mid-step, linear maps) vs the FMU's integral."""
+    v0, a = 5.0, 1.5
+    opts = ModelOptions.thesis(mid_step_speed=True, lookup="linear")
+    m = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, v0, a, 1.0, opts)
+    th = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, v0, a, 1.0, ModelOptions.thesis(lookup="linear"))
+    with FmuRunner(fmu_path, {"soc0": 0.6, "h": 0.001}) as r:
+        r.step(1.0, v0, a, False, 0.0)
+        e_fmu = r.get()["E_batt"]
+    assert abs(float(m.P_batt) - e_fmu) < 0.01 * e_fmu
+    assert abs(float(th.P_batt) - e_fmu) > 3 * abs(float(m.P_batt) - e_fmu)   # the thesis step misses more

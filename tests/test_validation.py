@@ -1,0 +1,79 @@
+"""The main job end to end: DDP vs FMU on the full UDDS (coarsest and densest mesh) and the CLI.
+
+Tolerances come from the measured run in docs/validation.md plus a stated margin, so a
+regression in either the DDP or the FMU fails them.
+"""
+import json
+
+import pytest
+
+from phev_cosim.cli import main
+from phev_cosim.validate import ValidationConfig, gaps, run_validation
+
+# Measured (docs/validation.md, 2-core machine, thesis variant, closed loop, h = 0.01 s):
+# 1621 points: depletion gap -7.3 %, charge-corrected fuel gap -41.1 %; 221 points: mpg 7.10x FMU.
+DENSE_DEPLETION_TOL = 0.073 + 0.03      # measured + 3 points
+DENSE_CC_FUEL_TOL = 0.411 + 0.05        # measured + 5 points
+COARSE_MPG_FACTOR_MIN = 5.0             # measured 7.10
+
+
+@pytest.fixture(scope="module")
+def udds_validation(tmp_path_factory):
+    d = tmp_path_factory.mktemp("val")
+    cfg = ValidationConfig(soc_points=(221, 1621), workers=1, cache_dir=str(d / "cache"),
+                           fmu=str(d / "PhevPowertrain.fmu"), h_check_for=(1621,))
+    df, _ = run_validation(cfg, progress=False)
+    return df, gaps(df)
+
+
+def test_densest_mesh_within_tolerance(udds_validation):
+    df, g = udds_validation
+    dense = g[g["soc_points"] == 1621].iloc[0]
+    assert abs(dense["depletion_gap"]) <= DENSE_DEPLETION_TOL
+    assert abs(dense["cc_fuel_gap"]) <= DENSE_CC_FUEL_TOL
+    assert df[df["soc_points"] == 1621]["h_converged"].all()
+
+
+def test_coarse_mesh_overpredicts_fuel_economy(udds_validation):
+    """The thesis's finding, now confirmed by the FMU: a coarse SOC mesh finds free energy."""
+    _, g = udds_validation
+    coarse = g[g["soc_points"] == 221].iloc[0]
+    assert coarse["mpg_ratio"] >= COARSE_MPG_FACTOR_MIN
+    assert coarse["ddp_depletion"] < coarse["fmu_depletion"]      # it hides discharge
+
+
+def test_gap_shrinks_with_the_mesh(udds_validation):
+    _, g = udds_validation
+    by = g.set_index("soc_points")
+    assert abs(by.loc[1621, "depletion_gap"]) < abs(by.loc[221, "depletion_gap"])
+    assert abs(by.loc[1621, "cc_fuel_gap"]) < abs(by.loc[221, "cc_fuel_gap"])
+
+
+def test_cli_report_and_exit_codes(tmp_path):
+    cyc = tmp_path / "short.csv"
+    rows = ["time_s,speed_mps"] + [f"{t},{min(t, 40) * 0.3 if t < 80 else max(0.0, 12 - (t - 80) * 0.3)}"
+                                   for t in range(121)]
+    cyc.write_text("\n".join(rows) + "\n")
+    base = ["validate", "--cycle", str(cyc), "--soc-points", "41,81", "--out", str(tmp_path / "rep"),
+            "--cache-dir", str(tmp_path / "cache"), "--workers", "1", "--no-progress", "--h", "0.05"]
+    assert main(base) == 0
+    rep = tmp_path / "rep"
+    for f in ("report.md", "results.csv", "results.json", "convergence.png", "trajectory_41_soc80.png"):
+        assert (rep / f).exists(), f
+    res = json.loads((rep / "results.json").read_text())
+    assert len(res["runs"]) == 4 and "gaps" in res
+    assert main(base + ["--tolerance", "1000"]) == 0      # second run: solutions from the cache
+    assert json.loads((rep / "results.json").read_text())["runs"][0]["solve_cached"] is True
+    assert main(base + ["--tolerance", "0"]) == 1
+    assert main(["validate", "--soc-points", "abc"]) == 2
+    assert main(["validate", "--cycle", str(tmp_path / "missing.csv")]) == 2
+
+
+def test_bench_smoke(tmp_path):
+    """The benchmark runs on tiny meshes and writes its table (no timing is asserted)."""
+    assert main(["bench", "--quick", "--window-steps", "5", "--out", str(tmp_path), "--no-progress"]) == 0
+    import pandas as pd
+    df = pd.read_csv(tmp_path / "bench.csv")
+    assert set(df["engine"]) == {"numpy", "numba"} and (tmp_path / "bench_scaling.png").exists()
+    part = df[df["case"] == "vectorised + partitioned"].iloc[0]
+    assert part["partitions"] > 1 and (df["gamma_s_per_step"] > 0).all()
