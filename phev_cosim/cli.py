@@ -104,14 +104,13 @@ def cmd_validate(a) -> int:
                            standstill_ke_rule=not a.no_standstill_rule, mid_step_speed=a.mid_step,
                            n_w=a.omega_points, n_T=a.torque_points,
                            workers=a.workers, cache_dir=a.cache_dir,
-                           fmu=str(Path(a.out) / "PhevPowertrain.fmu"),
                            trajectories_for=tuple(sorted({min(pts), max(pts)})),
                            h_check_for=None if a.h_check_all else tuple(sorted({min(pts), max(pts)})))
     from .cycles import load_cycle
     from .params import load_params
     load_params(a.params), load_cycle(a.cycle, unit=a.cycle_unit)     # fail early on bad input
     t0 = time.perf_counter()
-    df, trajs = run_validation(cfg, progress=not a.no_progress)
+    df, trajs = run_validation(cfg, progress=not a.no_progress, executor=a.executor, scheduler=a.scheduler)
     wall = time.perf_counter() - t0
     cmd = "python -m phev_cosim " + " ".join(sys.argv[1:])
     report = write_report(df, trajs, cfg, a.out, cmd, machine_description(), wall)
@@ -145,6 +144,25 @@ def cmd_bench(a) -> int:
     bench_plot(df, out / "bench_scaling.png")
     print(md)
     return 0
+
+
+def cmd_sweep(a) -> int:
+    from .sweep import load_sweep, run_sweep
+    from .validate import ValidationConfig
+    runs = load_sweep(a.file, ValidationConfig(params=a.params, workers=a.workers, cache_dir=a.cache_dir))
+    df, failures, skipped = run_sweep(runs, a.out, a.executor, a.workers, a.scheduler, progress=not a.no_progress)
+    print(f"{len(runs)} runs: {skipped} already done, {len(runs) - skipped - len(failures)} run now, "
+          f"{len(failures)} failed; results in {Path(a.out) / 'results.csv'}")
+    for f in failures:
+        print(f"FAILED {f['run_id']} ({f['cycle']}, {f['soc_points']} SOC points, {f['variant']} "
+              f"{f['overrides']}): {f['error']}", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def _executor_opts(p) -> None:
+    p.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local process pool (default) or Dask (a LocalCluster unless --scheduler is given)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="an existing Dask scheduler")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -206,7 +224,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cache-dir", default="build/cache", help="DDP solution cache (default build/cache)")
     p.add_argument("--out", default="build/validation", help="report folder (default build/validation)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _executor_opts(p)
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("sweep", help="solve and replay a grid of cycles, SOC meshes and parameter overrides (TOML file)")
+    p.add_argument("file", help="sweep TOML file ([sweep] cycles, soc_points, soc0; [[overrides]])")
+    p.add_argument("--params", default=None, help="base vehicle parameter JSON (default: the thesis vehicle)")
+    p.add_argument("--workers", type=int, default=2, help="parallel workers (default 2)")
+    p.add_argument("--cache-dir", default="build/cache", help="DDP solution and FMU cache (default build/cache)")
+    p.add_argument("--out", default="build/sweep", help="output folder; finished runs in it are skipped (default build/sweep)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _executor_opts(p)
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("bench", help="benchmark the DDP engines (thesis gamma, evaluations/s, memory, scaling)")
     p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")
@@ -235,6 +264,6 @@ def main(argv: list[str] | None = None) -> int:
         return USAGE_ERROR
     try:
         return int(a.func(a) or 0)
-    except (CycleError, ParameterError, ValueError, MemoryError, FileNotFoundError) as e:
+    except (CycleError, ParameterError, ValueError, MemoryError, FileNotFoundError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return USAGE_ERROR

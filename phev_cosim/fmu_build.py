@@ -9,6 +9,7 @@ validation expects no InitialUnknowns.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import tempfile
@@ -105,7 +106,7 @@ def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = No
         h.update(md_no_date)
         guid = str(uuid.UUID(h.hexdigest()[:32]))
         files["modelDescription.xml"] = _fix_model_description(md, guid)
-        tmp_zip = out.with_suffix(".tmp")
+        tmp_zip = out.with_suffix(f".{os.getpid()}.tmp")   # several processes may build at once
         with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
             for n in sorted(files):
                 info = zipfile.ZipInfo(n, date_time=(2020, 1, 1, 0, 0, 0))

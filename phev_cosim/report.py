@@ -90,6 +90,11 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
         "runs": json.loads(df.to_json(orient="records")), "gaps": json.loads(g.to_json(orient="records")),
     }, indent=1))
     figs = figures(df, trajs, cfg, out)
+    for mesh, by_soc0 in trajs.items():        # every step of the kept replays, fallbacks with reasons
+        for soc0, t in by_soc0.items():
+            tag = f"{mesh}_soc{int(round(soc0 * 100)):02d}"
+            t["fmu"].to_csv(out / f"replay_{tag}.csv", index=False)
+            t["ddp"].to_csv(out / f"ddp_{tag}.csv", index=False)
     L = [f"# DDP prediction vs FMU: {cfg.cycle}, {cfg.mode}-loop replay, h = {cfg.h:g} s", "",
          f"Command: `{command}`  ", f"Machine: {machine}  ", f"Wall time: {wall_s:.0f} s", "",
          "Each DDP solution (thesis variant, n_w = %d, n_T = %d) is replayed through the FMU; the FMU's "

@@ -10,9 +10,7 @@ import hashlib
 import json
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 import pandas as pd
@@ -44,17 +42,32 @@ class ValidationConfig:
     engine: str = "numba"
     workers: int = 2
     cache_dir: str = "build/cache"
-    fmu: str = "build/PhevPowertrain.fmu"
+    param_overrides: tuple[tuple[str, float], ...] = ()      # ("vehicle.m", 1800.0), ...
     trajectories_for: tuple[int, ...] = field(default=())   # meshes whose trajectories are kept
     h_check_for: tuple[int, ...] | None = None               # meshes checked at 2h (None: all)
 
 
+def load_vehicle(cfg: ValidationConfig):
+    """The vehicle with the config's overrides applied (``"section.key"`` -> new value)."""
+    import copy
+    from .params import ParameterError, load_params, params_from_dict
+    p = load_params(cfg.params)
+    if not cfg.param_overrides:
+        return p
+    d = copy.deepcopy(p.raw)
+    for key, value in cfg.param_overrides:
+        sec, _, name = key.partition(".")
+        if sec not in d or name not in d[sec] or "value" not in d[sec][name]:
+            raise ParameterError(f"override {key!r}: no such scalar parameter")
+        d[sec][name]["value"] = value
+    return params_from_dict(d, f"{p.source} with overrides {dict(cfg.param_overrides)}")
+
+
 def _problem(cfg: ValidationConfig, n_s: int):
     from .cycles import load_cycle
-    from .params import load_params
     from .powertrain import ModelOptions
     from .problem import MeshSpec, PHEVProblem
-    return PHEVProblem(load_params(cfg.params), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
+    return PHEVProblem(load_vehicle(cfg), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
                        MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T),
                        ModelOptions.thesis(lookup=cfg.lookup, forced_start_soc_drop=cfg.forced_start_soc_drop,
                                            standstill_ke_rule=cfg.standstill_ke_rule,
@@ -80,16 +93,31 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba"):
     return sol, False
 
 
+def fmu_for(params, cache_dir: str | Path) -> Path:
+    """The FMU of this vehicle, built once into the cache (keyed by the parameter hash)."""
+    from .fmu_build import build_fmu
+    path = Path(cache_dir) / f"PhevPowertrain_{params.sha256[:12]}.fmu"
+    if not path.exists():
+        vehicle = Path(cache_dir) / f"vehicle_{params.sha256[:12]}_{os.getpid()}.json"
+        vehicle.write_text(json.dumps(params.raw))
+        try:
+            build_fmu(path, vehicle)
+        finally:
+            vehicle.unlink(missing_ok=True)
+    return path
+
+
 def run_mesh(cfg: ValidationConfig, n_s: int) -> dict:
     """One task: solve (or load) one mesh and replay every SOC_0. Returns rows and trajectories."""
     from .fmu_run import FmuRunner
     from .replay import replay
     t0 = time.perf_counter()
     prob = _problem(cfg, n_s)
+    Path(cfg.cache_dir).mkdir(parents=True, exist_ok=True)
     sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine)
     t_solve = time.perf_counter() - t0
     rows, trajs = [], {}
-    with FmuRunner(cfg.fmu) as fmu:
+    with FmuRunner(fmu_for(prob.params, cfg.cache_dir)) as fmu:
         for soc0 in cfg.soc0s:
             t1 = time.perf_counter()
             r = replay(prob, sol, fmu, soc0, cfg.mode, cfg.h)
@@ -110,41 +138,29 @@ def run_mesh(cfg: ValidationConfig, n_s: int) -> dict:
             "setup_and_solve_s": t_solve}
 
 
-def _worker_init(threads: int) -> None:
-    try:
-        import numba
-        numba.set_num_threads(threads)
-    except Exception:  # noqa: BLE001 - numba is optional for the numpy engine
-        pass
+def _run_mesh_task(task: tuple[ValidationConfig, int]) -> dict:
+    cfg, n_s = task
+    return run_mesh(cfg, n_s)
 
 
-def run_validation(cfg: ValidationConfig, progress: bool = True) -> tuple[pd.DataFrame, dict]:
-    """Every mesh, in parallel processes; returns the results table and kept trajectories."""
-    from .fmu_build import build_fmu
-    if not Path(cfg.fmu).exists():
-        build_fmu(cfg.fmu, cfg.params)
+def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str = "local",
+                   scheduler: str | None = None) -> tuple[pd.DataFrame, dict]:
+    """Every mesh as one task (local processes or Dask); returns the results and kept trajectories."""
+    from .executors import run_tasks
     Path(cfg.cache_dir).mkdir(parents=True, exist_ok=True)
+    fmu_for(load_vehicle(cfg), cfg.cache_dir)          # build once before the workers start
     order = sorted(cfg.soc_points, reverse=True)       # largest first balances the pool
     results = []
     bar = None
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(order), desc="validate (meshes)", unit="mesh")
-    workers = max(1, min(cfg.workers, len(order)))
-    if workers == 1:
-        for n in order:
-            results.append(run_mesh(cfg, n))
-            if bar:
-                bar.update(1)
-    else:
-        threads = max(1, (os.cpu_count() or 1) // workers)
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init,
-                                 initargs=(threads,)) as ex:
-            futs = {ex.submit(run_mesh, cfg, n): n for n in order}
-            for f in as_completed(futs):
-                results.append(f.result())
-                if bar:
-                    bar.update(1)
+    for (_, n), res, err in run_tasks(_run_mesh_task, [(cfg, n) for n in order], executor, cfg.workers, scheduler):
+        if err is not None:
+            raise RuntimeError(f"validation of {n} SOC points failed: {err}") from err
+        results.append(res)
+        if bar:
+            bar.update(1)
     if bar:
         bar.close()
     rows = [r for res in results for r in res["rows"]]

@@ -20,8 +20,7 @@ COARSE_MPG_FACTOR_MIN = 5.0             # measured 7.10
 @pytest.fixture(scope="module")
 def udds_validation(tmp_path_factory):
     d = tmp_path_factory.mktemp("val")
-    cfg = ValidationConfig(soc_points=(221, 1621), workers=1, cache_dir=str(d / "cache"),
-                           fmu=str(d / "PhevPowertrain.fmu"), h_check_for=(1621,))
+    cfg = ValidationConfig(soc_points=(221, 1621), workers=1, cache_dir=str(d / "cache"), h_check_for=(1621,))
     df, _ = run_validation(cfg, progress=False)
     return df, gaps(df)
 

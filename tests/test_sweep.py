@@ -1,0 +1,75 @@
+"""Sweeps: the Dask executor (LocalCluster, two worker processes) gives the local executor's
+results; a failed run is reported with its parameters while the others finish; resume skips."""
+import json
+
+import pandas as pd
+import pytest
+
+from phev_cosim.cli import main
+from phev_cosim.sweep import SweepError, load_sweep, run_sweep
+from phev_cosim.validate import ValidationConfig
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sweep")
+    cyc = d / "short.csv"
+    rows = ["time_s,speed_mps"] + [f"{t},{min(t, 40) * 0.3 if t < 80 else max(0.0, 12 - (t - 80) * 0.3)}"
+                                   for t in range(121)]
+    cyc.write_text("\n".join(rows) + "\n")
+    f = d / "sweep.toml"
+    f.write_text(f'''
+[sweep]
+cycles = ["{cyc}"]
+soc_points = [41, 81]
+soc0 = [0.8, 0.3]
+h = 0.05
+
+[[overrides]]
+name = "heavy"
+"vehicle.m" = 1900.0
+
+[[overrides]]
+name = "broken"
+"vehicle.m" = -5.0
+''')
+    return d, f
+
+
+def _key(df):
+    cols = ["run_id", "soc0", "ddp_fuel_gal", "fmu_fuel_gal", "fmu_soc_final", "ddp_soc_final"]
+    return df[cols].sort_values(["run_id", "soc0"]).reset_index(drop=True)
+
+
+def test_dask_equals_local_and_failures_reported(sweep_file):
+    d, f = sweep_file
+    base = ValidationConfig(cache_dir=str(d / "cache"))
+    runs = load_sweep(f, base)
+    assert len(runs) == 6
+    local, fail_l, skipped = run_sweep(runs, d / "local", "local", workers=1, progress=False)
+    dask, fail_d, _ = run_sweep(runs, d / "dask", "dask", workers=2, progress=False)
+    assert skipped == 0
+    assert len(local) == 8 and len(dask) == 8                       # 4 good runs x 2 SOC_0
+    pd.testing.assert_frame_equal(_key(local), _key(dask), check_exact=True)
+    for fails in (fail_l, fail_d):
+        assert sorted(x["run_id"] for x in fails) == ["short_41_broken", "short_81_broken"]
+        assert all("vehicle.m" in x["error"] and x["overrides"] == {"vehicle.m": -5.0} for x in fails)
+    heavy = local[local["variant"] == "heavy"]["fmu_fuel_gal"].sum()
+    light = local[local["variant"] == "base"]["fmu_fuel_gal"].sum()
+    assert heavy != light                                           # the override reached the FMU and the DDP
+    # resume: the finished runs are skipped, only the broken ones are tried again
+    again, fail_again, skipped2 = run_sweep(runs, d / "local", "local", workers=1, progress=False)
+    assert skipped2 == 4 and len(fail_again) == 2
+    pd.testing.assert_frame_equal(_key(again), _key(local))
+
+
+def test_sweep_cli_and_bad_file(sweep_file, tmp_path):
+    d, f = sweep_file
+    assert main(["sweep", str(f), "--out", str(d / "local"), "--cache-dir", str(d / "cache"),
+                 "--workers", "1", "--no-progress"]) == 1            # the broken variant fails
+    assert json.loads((d / "local" / "failed.json").read_text())
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sweep]\nsoc_points = 'many'\n")
+    with pytest.raises(SweepError, match="bad.toml: sweep.soc_points"):
+        load_sweep(bad, ValidationConfig())
+    assert main(["sweep", str(bad)]) == 2
