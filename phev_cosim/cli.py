@@ -142,6 +142,23 @@ def cmd_bench(a) -> int:
     df.to_csv(out / "bench.csv", index=False)
     (out / "bench.md").write_text(md)
     bench_plot(df, out / "bench_scaling.png")
+    if a.case_study_2:
+        from .case_study2 import case_study_2
+        cs = case_study_2(params, cycle, window, full_cycle=not a.quick)
+        cs.to_csv(out / "case_study_2.csv", index=False)
+        g = cs.set_index(["variables", "engine"])["gamma_s_per_step"]
+        lines = ["", "Case Study 2 (Table 4.4 mesh: 50 w x 201 SOC x 40 T_e [x 41 T_mg1], engine always on):", "",
+                 "| variables | engine | inputs | gamma (s/step) | fuel from 0.3 (gal) | final SOC from 0.3 | mpg from 0.3 | fuel from 0.8 (gal) | final SOC from 0.8 |",
+                 "|---|---|---|---|---|---|---|---|---|"]
+        for r in cs.to_dict("records"):
+            f = lambda k, fmt: format(r[k], fmt) if k in r and r[k] == r[k] else "-"  # noqa: E731
+            lines.append(f"| {r['variables']} | {r['engine']} | {r['inputs']} | {r['gamma_s_per_step']:.4f} | "
+                         f"{f('fuel_gal_from_0.3', '.4f')} | {f('final_soc_from_0.3', '.4f')} | {f('mpg_from_0.3', '.1f')} | "
+                         f"{f('fuel_gal_from_0.8', '.4f')} | {f('final_soc_from_0.8', '.4f')} |")
+        for e in sorted(set(cs["engine"])):
+            lines.append(f"\nTime ratio four/three variables ({e}): {g[(4, e)] / g[(3, e)]:.1f}x (thesis: 12.7474/0.4779 = 26.7x)")
+        md += "\n".join(lines) + "\n"
+        (out / "bench.md").write_text(md)
     print(md)
     return 0
 
@@ -240,6 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmark the DDP engines (thesis gamma, evaluations/s, memory, scaling)")
     p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")
     p.add_argument("--quick", action="store_true", help="tiny meshes only (the CI smoke test)")
+    p.add_argument("--case-study-2", action="store_true", help="also Table 4.4: three vs four meshed variables (slow: solves full UDDS)")
     p.add_argument("--window-start", type=int, default=600, help="first UDDS step of the timed window (default 600)")
     p.add_argument("--window-steps", type=int, default=30, help="decision steps timed per case (default 30)")
     p.add_argument("--out", default="build/bench", help="output folder (default build/bench)")

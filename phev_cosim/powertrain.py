@@ -369,3 +369,48 @@ def ddp_soc_step(p: Params, soc, P_batt, start, dt: float, d_soc: float,
         nxt = _where(start, np.minimum(nxt, soc - d_soc), nxt)
     feas = ok & (soc >= b.SOC_min) & (soc <= b.SOC_max) & (nxt >= b.SOC_min) & (nxt <= b.SOC_max)
     return nxt, feas
+
+
+def four_variable_shafts(p: Params, omega_ce, T_e, T_mg1, omega_r2, omega_r2_dot, T_road) -> dict[str, np.ndarray]:
+    """Engine on with both T_e and T_mg1 given (thesis Case Study 2, the node equations 3.18-3.21).
+
+    The carrier, sun and ring balances with the gear force F, ``I_e w_ce' = T_e - F (R+S)``,
+    ``I_mg1 w_s1' = T_mg1 + F S``, ``I'_mg2 w_r2' = T_mg2 + F R - T_road / K``, and the kinematics
+    ``(R+S) w_ce' = R w_r2' + S w_s1'`` determine F, both accelerations and T_mg2 without the power
+    balance 3.10; so, unlike the three-variable model, T_mg1 steers the engine speed.
+    """
+    t = p.transmission
+    R, S, I_e, I_mg1 = t.R, t.S, t.I_e, t.I_mg1
+    F = (((R + S) / I_e) * T_e - R * omega_r2_dot - (S / I_mg1) * T_mg1) / ((R + S) ** 2 / I_e + S * S / I_mg1)
+    omega_s1 = ((R + S) * omega_ce - R * omega_r2) / S
+    return {
+        "omega_ce": _num(omega_ce), "T_e": T_e, "omega_s1": omega_s1, "F": F, "T_mg1": T_mg1,
+        "omega_ce_dot": (T_e - F * (R + S)) / I_e, "omega_s1_dot": (T_mg1 + F * S) / I_mg1,
+        "T_mg2_star": p.I_prime_mg2 * omega_r2_dot + T_road / t.K - F * R, "fold_denominator": np.inf,
+    }
+
+
+def ddp_four_variable_step(p: Params, omega_ce, T_e, T_mg1, v, v_dot, dt: float,
+                           opts: ModelOptions) -> MechanicalStep:
+    """The SOC-free part of a Case Study 2 step (engine always on, T_e and T_mg1 meshed)."""
+    rl = road_load(p, v, v_dot)
+    sh = four_variable_shafts(p, omega_ce, T_e, T_mg1, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"])
+    T_mg2, T_fb = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], True)
+    el = electric_power(p, sh["T_mg1"], sh["omega_s1"], T_mg2, rl["omega_r2"], opts)
+    fuel, _ = engine_fuel_rate(p, ON2ON, sh["omega_ce"], sh["T_e"], opts)
+    s = {**rl, **sh, **el, "T_mg2": T_mg2, "T_fb": T_fb, "fuel_rate": fuel}
+    viol = instant_violations(p, ON2ON, s, p.battery.SOC_min, True, opts)
+    w_next = sh["omega_ce"] + sh["omega_ce_dot"] * dt
+    ws1_next = sh["omega_s1"] + sh["omega_s1_dot"] * dt
+    e, m1 = p.engine, p.mg1
+    viol["mg1_speed"] = viol["mg1_speed"] | (ws1_next < m1.speed_min) | (ws1_next > m1.speed_max)
+    viol["engine_speed"] = viol["engine_speed"] | (w_next < e.omega_min) | (w_next > e.omega_max)
+    shape = np.broadcast(np.asarray(omega_ce), np.asarray(T_e), np.asarray(T_mg1)).shape
+    feasible = np.ones(shape, bool)
+    for k in DDP_CONSTRAINTS:
+        if k not in ("soc", "pack_power"):
+            feasible &= ~np.broadcast_to(viol[k], shape)
+    P_batt = np.broadcast_to(el["P_batt"], shape)
+    return MechanicalStep(P_batt=np.where(np.isfinite(P_batt), P_batt, 0.0),
+                          fuel_g=np.broadcast_to(fuel * dt, shape), omega_ce_next=np.broadcast_to(w_next, shape),
+                          start=np.zeros(shape, bool), feasible=feasible, violations=viol, signals=s)

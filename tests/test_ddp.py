@@ -115,3 +115,27 @@ def test_numba_storage_must_fit_budget(params, udds):
     prob = PHEVProblem(params, udds.window(0, 100), MeshSpec(n_s=221))
     with pytest.raises(MemoryBudgetError, match="MiB is needed"):
         solve(prob, engine="numba", memory_budget=100_000)
+
+
+def test_four_variable_model_contains_the_three_variable_one(params, udds):
+    """Case Study 2: given the T_mg1 the power balance 3.10 implies, the four-variable node
+    equations reproduce the three-variable engine drift, M/G2 torque and pack power exactly."""
+    from phev_cosim.powertrain import ModelOptions, ON2ON, ddp_four_variable_step, evaluate
+    o = ModelOptions.thesis()
+    for w, T, v, a in ((250.0, 60.0, 12.0, 0.7), (150.0, 20.0, 8.0, -1.2), (380.0, 95.0, 25.0, 0.1)):
+        s = evaluate(params, ON2ON, w, T, v, a, 0.5, o)
+        m = ddp_four_variable_step(params, w, T, float(s["T_mg1"]), v, a, 1.0, o)
+        for k in ("omega_ce_dot", "omega_s1_dot", "T_mg2"):
+            assert float(m.signals[k]) == pytest.approx(float(s[k]), rel=1e-9, abs=1e-9)
+        assert float(m.P_batt) == pytest.approx(float(s["P_batt"]), rel=1e-9)
+    # and it can steer: another T_mg1 changes the engine's acceleration
+    m2 = ddp_four_variable_step(params, 250.0, 60.0, 10.0, 12.0, 0.7, 1.0, o)
+    assert abs(float(m2.signals["omega_ce_dot"]) - 2.7638) > 1.0
+
+
+def test_case_study_2_engines_agree(params, udds):
+    from phev_cosim.case_study2 import AlwaysOnProblem
+    prob = AlwaysOnProblem(params, udds.window(300, 306), n_s=41, n_te=10, n_tmg1=11)
+    a, b = solve(prob, engine="numpy"), solve(prob, engine="numba")
+    assert np.allclose(a.c2g0, b.c2g0, rtol=1e-9, atol=0) and np.mean(a.policy == b.policy) > 0.999
+    assert a.policy.dtype == np.uint8 and np.any(a.c2g0 < 1000)
