@@ -61,9 +61,9 @@ def warm_up(params: Params, cycle: DriveCycle) -> None:
 
 def default_cases(quick: bool = False) -> list[BenchCase]:
     if quick:
-        return [BenchCase("vectorised only", "numpy", 61, 10), BenchCase("vectorised + partitioned", "numpy", 61, 10, 2 << 20),
+        return [BenchCase("vectorised only", "numpy", 61, 10), BenchCase("vectorised + partitioned", "numpy", 61, 10, memory_budget=2 << 20),
                 BenchCase("numba", "numba", 61, 10)]
-    cases = [BenchCase("vectorised only", "numpy", 621), BenchCase("vectorised + partitioned", "numpy", 621, 256 << 20),
+    cases = [BenchCase("vectorised only", "numpy", 621), BenchCase("vectorised + partitioned", "numpy", 621, memory_budget=64 << 20),
              BenchCase("numba", "numba", 621)]
     cases += [BenchCase("numba scaling (SOC)", "numba", n) for n in (221, 421, 821, 1021, 1221, 1421, 1621, 4001, 10001)]
     cases += [BenchCase("numba scaling (torque)", "numba", 1621, t) for t in (10, 25, 100)]
@@ -87,8 +87,8 @@ def bench_markdown(df: pd.DataFrame, command: str, machine: str, window: tuple[i
          "| case | engine | SOC pts | T pts | partitions | gamma (s/step) | kernel | model | UDDS s | evals/s | peak MiB | thesis gamma | speed-up |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in df.to_dict("records"):
-        th = f"{r['thesis_gamma']:.3f}" if r["thesis_gamma"] else "-"
-        sp = f"{r['speedup_vs_thesis']:.0f}x" if r["speedup_vs_thesis"] else "-"
+        th = f"{r['thesis_gamma']:.3f}" if pd.notna(r["thesis_gamma"]) else "-"
+        sp = f"{r['speedup_vs_thesis']:.0f}x" if pd.notna(r["speedup_vs_thesis"]) else "-"
         L.append(f"| {r['case']} | {r['engine']} | {r['soc_points']} | {r['torque_points']} | {r['partitions']} | "
                  f"{r['gamma_s_per_step']:.4f} | {r['kernel_s_per_step']:.4f} | {r['model_s_per_step']:.4f} | "
                  f"{r['udds_s_estimate']:.1f} | {r['evals_per_s']:.3g} | {r['peak_MiB']:.0f} | {th} | {sp} |")

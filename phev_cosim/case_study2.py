@@ -10,11 +10,10 @@ import numpy as np
 
 from ddp import Grid, Stage, buffered_linspace
 
-from .battery import pack_maps
 from .cycles import DriveCycle
 from .params import Params
 from .powertrain import ON2ON, ModelOptions, ddp_four_variable_step, ddp_mechanical_step
-from .problem import INFEASIBLE_COST, LBFT, _make_inner_row, inner_numpy, soc_mesh, MeshSpec
+from .problem import INFEASIBLE_COST, LBFT, MeshSpec, _make_inner_row, inner_numpy, pack_tables, soc_mesh
 
 T_MG1_MESH = 65.0   # N*m, A.2's trq_mg1_mesh = +-65
 
@@ -69,11 +68,7 @@ class AlwaysOnProblem:
                      aux=np.stack([m.P_batt, np.zeros(shape)], axis=-1))
 
     def inner_tables(self) -> np.ndarray:
-        b = self.params.battery
-        s = self.inner_grid.values
-        voc, rdis, rch = pack_maps(b, s)
-        n = len(s)
-        return np.column_stack([voc, rdis, rch, np.full(n, self.dt / b.Q_pack), np.full(n, b.SOC_min), np.full(n, b.SOC_max)])
+        return pack_tables(self.params, self.inner_grid, self.dt)
 
     def terminal_cost(self) -> np.ndarray:
         return np.zeros(len(self.outer_grid) * len(self.inner_grid))

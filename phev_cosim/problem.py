@@ -23,7 +23,8 @@ from .powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, ModelOptions, ddp_mechan
 LBFT = 1.356            # N*m per lb-ft (A.2)
 INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
-CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
+CODE_VERSION = "phev-ddp-1"
+STAGE_CHUNK = 64        # time steps of the mechanical model evaluated at once  # bump when the DDP's numbers may change (cache keys)
 
 
 @dataclass(frozen=True)
@@ -75,6 +76,15 @@ def input_cases(n_w: int, n_T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 # --- the pack part, twice: arrays (numpy engine, rollout) and scalars (numba kernel) ---------
 # tab columns per SOC node: V_oc, R_dis, R_ch, dt/Q_pack, SOC_min, SOC_max; aux: P_batt, drop.
+
+def pack_tables(params: Params, soc_grid: Grid, dt: float) -> np.ndarray:
+    """The per-SOC-node table the pack part reads (columns as the comment above)."""
+    b = params.battery
+    s = soc_grid.values
+    voc, rdis, rch = pack_maps(b, s)
+    n = len(s)
+    return np.column_stack([voc, rdis, rch, np.full(n, dt / b.Q_pack), np.full(n, b.SOC_min), np.full(n, b.SOC_max)])
+
 
 def inner_numpy(aux, soc, tab):
     """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``inner_row``)."""
@@ -151,6 +161,7 @@ class PHEVProblem:
         self._T_e = np.where(tidx >= 0, self.trq_vec[np.maximum(tidx, 0)], 0.0)
         self._omega = np.broadcast_to(self.outer_grid.values[:, None], self._case.shape)
         self._accel = cycle.accel
+        self._chunk = None
 
     # -- ddp.SeparableProblem --------------------------------------------------------------
     inner_numpy = staticmethod(inner_numpy)
@@ -159,29 +170,37 @@ class PHEVProblem:
     def inner_numba(self):
         return _make_inner_row()
 
-    def mechanical(self, k: int):
-        """The model's SOC-free step at every (engine-speed node, input) for step ``k``."""
-        return ddp_mechanical_step(self.params, self._case, self._omega, self._T_e,
-                                   self.cycle.speed[k], self._accel[k], self.dt, self.options)
+    def mechanical(self, k):
+        """The model's SOC-free step at every (engine-speed node, input) for step ``k``, or for an
+        array of steps at once (then the arrays gain a leading time axis)."""
+        k = np.asarray(k)
+        v, a = self.cycle.speed[k], self._accel[k]
+        if k.ndim:
+            v, a = v[:, None, None], a[:, None, None]
+        return ddp_mechanical_step(self.params, self._case, self._omega, self._T_e, v, a, self.dt, self.options)
 
     def stage(self, k: int) -> Stage:
-        m = self.mechanical(k)
-        drop = np.where(m.start & self.options.forced_start_soc_drop, self.d_soc, 0.0)
-        return Stage(
-            cost=m.fuel_g * self.params.grams_to_gallons,
-            feasible=m.feasible & self._valid,
-            valid=self._valid,
-            next1=self.outer_grid.snap(m.omega_ce_next),
-            aux=np.stack([m.P_batt, drop], axis=-1),
-        )
+        # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical
+        # part depends on the cycle only, not on the recursion), then serves them one by one.
+        c0 = (k // STAGE_CHUNK) * STAGE_CHUNK
+        if self._chunk is None or self._chunk[0] != c0:
+            ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
+            m = self.mechanical(ks)
+            drop = np.where(m.start & self.options.forced_start_soc_drop, self.d_soc, 0.0)
+            shape = (len(ks),) + self._case.shape
+            self._chunk = (c0, {
+                "cost": np.ascontiguousarray(np.broadcast_to(m.fuel_g * self.params.grams_to_gallons, shape)),
+                "feasible": np.ascontiguousarray(np.broadcast_to(m.feasible & self._valid, shape)),
+                "next1": self.outer_grid.snap(np.broadcast_to(m.omega_ce_next, shape)),
+                "aux": np.stack([np.broadcast_to(m.P_batt, shape), np.broadcast_to(drop, shape)], axis=-1),
+            })
+        c = self._chunk[1]
+        i = k - c0
+        return Stage(cost=c["cost"][i], feasible=c["feasible"][i], valid=self._valid,
+                     next1=c["next1"][i], aux=c["aux"][i])
 
     def inner_tables(self) -> np.ndarray:
-        b = self.params.battery
-        s = self.inner_grid.values
-        voc, rdis, rch = pack_maps(b, s)
-        n = len(s)
-        return np.column_stack([voc, rdis, rch, np.full(n, self.dt / b.Q_pack),
-                                np.full(n, b.SOC_min), np.full(n, b.SOC_max)])
+        return pack_tables(self.params, self.inner_grid, self.dt)
 
     def terminal_cost(self) -> np.ndarray:
         return np.zeros(len(self.outer_grid) * len(self.inner_grid))   # a PHEV may end anywhere

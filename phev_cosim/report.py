@@ -104,10 +104,12 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
          "## Headline gaps", "",
          "| SOC points | depletion from 0.8: DDP | FMU | gap | charge-corr. fuel from 0.3 (gal): DDP | FMU | gap | mpg from 0.3: DDP | FMU | DDP/FMU |",
          "|---|---|---|---|---|---|---|---|---|---|"]
+    def f(x, fmt):
+        return "no feasible path" if not np.isfinite(x) else format(x, fmt)
     for r in g.to_dict("records"):
-        L.append(f"| {r['soc_points']} | {r['ddp_depletion']:.4f} | {r['fmu_depletion']:.4f} | {r['depletion_gap']:+.1%} | "
-                 f"{r['ddp_cc_fuel_gal']:.4f} | {r['fmu_cc_fuel_gal']:.4f} | {r['cc_fuel_gap']:+.1%} | "
-                 f"{r['ddp_mpg']:.1f} | {r['fmu_mpg']:.1f} | {r['mpg_ratio']:.2f} |")
+        L.append(f"| {r['soc_points']} | {f(r['ddp_depletion'], '.4f')} | {r['fmu_depletion']:.4f} | {f(r['depletion_gap'], '+.1%')} | "
+                 f"{f(r['ddp_cc_fuel_gal'], '.4f')} | {r['fmu_cc_fuel_gal']:.4f} | {f(r['cc_fuel_gap'], '+.1%')} | "
+                 f"{f(r['ddp_mpg'], '.1f')} | {r['fmu_mpg']:.1f} | {f(r['mpg_ratio'], '.2f')} |")
     L += ["", "## Per mesh and SOC_0", ""]
     for (n, s0), r in df.set_index(["soc_points", "soc0"]).sort_index().iterrows():
         th = _thesis(int(n), cfg.cycle)

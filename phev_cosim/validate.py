@@ -182,7 +182,12 @@ def gaps(df: pd.DataFrame) -> pd.DataFrame:
             "ddp_cc_fuel_gal": lo["ddp_cc_fuel_gal"], "fmu_cc_fuel_gal": lo["fmu_cc_fuel_gal"],
             "cc_fuel_gap": lo["ddp_cc_fuel_gal"] / lo["fmu_cc_fuel_gal"] - 1,
             "ddp_mpg": lo["ddp_mpg"], "fmu_mpg": lo["fmu_mpg"], "mpg_ratio": lo["ddp_mpg"] / lo["fmu_mpg"],
+            "ddp_feasible": bool(hi["ddp_feasible"] and lo["ddp_feasible"]),
         })
+        if not lo["ddp_feasible"]:       # no feasible path (A.1, B.1): no prediction to compare
+            out[-1].update({k: float("nan") for k in ("ddp_cc_fuel_gal", "cc_fuel_gap", "ddp_mpg", "mpg_ratio")})
+        if not hi["ddp_feasible"]:
+            out[-1].update({k: float("nan") for k in ("ddp_depletion", "depletion_gap")})
     return pd.DataFrame(out).sort_values("soc_points").reset_index(drop=True)
 
 

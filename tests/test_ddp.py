@@ -139,3 +139,18 @@ def test_case_study_2_engines_agree(params, udds):
     a, b = solve(prob, engine="numpy"), solve(prob, engine="numba")
     assert np.allclose(a.c2g0, b.c2g0, rtol=1e-9, atol=0) and np.mean(a.policy == b.policy) > 0.999
     assert a.policy.dtype == np.uint8 and np.any(a.c2g0 < 1000)
+
+
+def test_stages_vectorised_over_time_equal_single_steps(params, udds):
+    """The problem evaluates the model for 64 steps at once; each stage must be bit-identical to
+    evaluating that step alone."""
+    from phev_cosim.powertrain import ddp_mechanical_step
+    prob = PHEVProblem(params, udds, MeshSpec(n_s=61, n_T=10))
+    for k in (0, 63, 64, 700, 1368):
+        st = prob.stage(k)
+        m = ddp_mechanical_step(params, prob._case, prob._omega, prob._T_e, udds.speed[k], udds.accel[k], 1.0,
+                                prob.options)
+        assert np.array_equal(st.cost, m.fuel_g * params.grams_to_gallons)
+        assert np.array_equal(st.feasible, m.feasible & prob._valid)
+        assert np.array_equal(st.aux[..., 0], m.P_batt)
+        assert np.array_equal(st.next1, prob.outer_grid.snap(m.omega_ce_next))
