@@ -23,7 +23,7 @@ def _rss_peak_bytes() -> int:
 
 def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba",
           memory_budget: int | None = None, store_all_c2g: bool = False, progress: bool = False,
-          prune: bool = True, store_feasible: bool = False) -> Solution:
+          store_feasible: bool = False) -> Solution:
     """Solve ``problem`` backwards from its terminal cost.
 
     Parameters
@@ -33,7 +33,6 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     store_all_c2g : keep the cost-to-go of every step (float32) in the solution
     store_feasible : keep, per step, which states have a cost-to-go below the penalty (1 bit each)
     progress : show a progress bar over time steps
-    prune : numba engine only; skip inputs whose lower bound cannot win (exact)
     """
     if engine not in ENGINES:
         raise ValueError(f"engine: expected one of {ENGINES}, got {engine!r}")
@@ -64,7 +63,6 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         c2g_all[N] = c2g
     tab = np.ascontiguousarray(problem.inner_tables(), dtype=np.float64)
     penalty = float(problem.infeasible_cost)
-    can_prune = prune and bool(np.all(c2g >= 0))
     rss0 = _rss_peak_bytes()
     t_stage = t_kernel = 0.0
     t0 = time.perf_counter()
@@ -79,8 +77,6 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         ta = time.perf_counter()
         stage = problem.stage(k)
         stage.check(n1, nu, n1)
-        if not np.all(stage.cost >= 0):
-            can_prune = False
         tb = time.perf_counter()
         if engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):
@@ -88,7 +84,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
                 step_numpy(stage, problem.inner_grid, problem.inner_numpy, tab, c2g, penalty, lo, hi, out, pol_k)
         else:
             from .engines.numba_engine import step_numba
-            step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k, can_prune)
+            step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k)
         tc = time.perf_counter()
         t_stage += tb - ta
         t_kernel += tc - tb

@@ -92,6 +92,18 @@ class PhevPowertrain(Fmi2Slave):
                                      description=f"time with constraint '{c}' violated [s]",
                                      getter=(lambda c=c: float(st().violation_time[c]))))
 
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        state["_t0"] = self._t0
+        state["_simulator"] = self._sim.to_dict()
+        return state
+
+    def _set_fmu_state(self, state):
+        state = dict(state)
+        sim = state.pop("_simulator")
+        super()._set_fmu_state(state)
+        self._sim.load_dict(sim)
+
     def _log_violation(self, msg: str) -> None:
         self.log(msg, Fmi2Status.warning, "logStatusWarning")
 

@@ -92,6 +92,9 @@ def case_study_2(params: Params, cycle: DriveCycle, window: tuple[int, int], ful
     for n_tmg1 in (None, 41):
         for engine in engines:
             prob = AlwaysOnProblem(params, cycle.window(*window), n_tmg1=n_tmg1)
+            # warm-up: numba compiles the kernel for these argument types outside the timing
+            solve(AlwaysOnProblem(params, cycle.window(window[0], window[0] + 3), n_s=41, n_te=4,
+                                  n_tmg1=None if n_tmg1 is None else 3), engine=engine)
             t0 = time.perf_counter()
             solve(prob, engine=engine, memory_budget=memory_budget)
             gamma = (time.perf_counter() - t0) / prob.n_steps

@@ -82,6 +82,25 @@ class PowertrainSimulator:
                               mode=MODE_ON if engine_on else MODE_OFF)
         self.outputs = self._signals(0.0, 0.0, 0.0)
 
+    # -- saving and restoring (FMI getFMUstate / serializeFMUstate) --------------------------
+    def to_dict(self) -> dict:
+        """Everything needed to continue exactly from here, as JSON-able values.
+
+        The integrator carries nothing across communication points (each one ends on a full
+        or a shortened internal step), so the state below is complete.
+        """
+        def plain(v):
+            return bool(v) if isinstance(v, (bool, np.bool_)) else float(v)
+        return {"h": self.h, "t_start": self.t_start, "t_stop": self.t_stop, "state": asdict(self.state),
+                "outputs": {k: plain(v) for k, v in self.outputs.items()}}
+
+    def load_dict(self, d: dict) -> None:
+        self.h, self.t_start, self.t_stop = d["h"], d["t_start"], d["t_stop"]
+        st = dict(d["state"])
+        self.state = SimState(**{**st, "violation_time": dict(st["violation_time"]),
+                                 "violated_now": dict(st["violated_now"])})
+        self.outputs = dict(d["outputs"])
+
     # -- one instant -----------------------------------------------------------------------
     def _rates(self, v: float, a: float, T_cmd: float) -> dict:
         s, e = self.state, self.params.engine

@@ -9,6 +9,7 @@ validation expects no InitialUnknowns.
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -79,19 +80,32 @@ def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = No
 
     out = Path(out).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
+    from .params import load_params
+    params = load_params(params_file)                        # fail here, not inside a host
+    vehicle = json.dumps(params.raw, sort_keys=True, indent=1)
     with tempfile.TemporaryDirectory(prefix="phev_fmu_") as tmp:
         tmp = Path(tmp)
-        script = tmp / "phev_powertrain.py"
-        shutil.copy2(_slave_source(), script)
-        pkg = tmp / "phev_cosim"
-        _copy_package(pkg)
-        project = [pkg]
-        if params_file is not None:
-            from .params import load_params
-            load_params(params_file)                       # fail here, not inside a host
-            shutil.copy2(params_file, tmp / "vehicle.json")
-            project.append(tmp / "vehicle.json")
-        built = FmuBuilder.build_FMU(script, dest=out, project_files=project)
+        staging = tmp / "stage"
+        _copy_package(staging / "phev_cosim")
+        # Unique module names per build (code + vehicle): pythonfmu imports the slave module and
+        # the bundled package by name once per process, so two of our FMUs with the same names
+        # would silently share the first one's code.
+        h = hashlib.sha256(vehicle.encode())
+        for f in sorted((staging / "phev_cosim").rglob("*")):
+            if f.is_file():
+                h.update(f.relative_to(staging).as_posix().encode())
+                h.update(f.read_bytes())
+        h.update(_slave_source().read_bytes())
+        tag = h.hexdigest()[:10]
+        pkg_name, slave_name = f"phev_cosim_{tag}", f"phev_powertrain_{tag}"
+        pkg = tmp / pkg_name
+        (staging / "phev_cosim").rename(pkg)
+        script = tmp / f"{slave_name}.py"
+        script.write_text(_slave_source().read_text().replace("from phev_cosim.", f"from {pkg_name}."))
+        (tmp / "vehicle.json").write_text(vehicle)
+        project = [pkg, tmp / "vehicle.json"]
+        built = FmuBuilder.build_FMU(script, dest=out, project_files=project,
+                                     canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         # GUID from the content of every file but the model description (whose GUID it is)
         h = hashlib.sha256()
         with zipfile.ZipFile(built) as z:

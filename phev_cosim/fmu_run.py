@@ -111,6 +111,28 @@ class FmuRunner:
         vals["feasible"] = bool(self.fmu.getBoolean([self.vr["feasible"]])[0])
         return vals
 
+    def get_state(self):
+        """Save the FMU's whole state (FMI ``getFMUstate``) with the master's time."""
+        return self.t, self.fmu.getFMUstate()
+
+    def set_state(self, saved) -> None:
+        self.t, state = saved
+        self.fmu.setFMUstate(state)
+
+    def serialize_state(self) -> bytes:
+        """The FMU's state as bytes (FMI ``serializeFMUstate``), to restore in another instance."""
+        st = self.fmu.getFMUstate()
+        try:
+            return bytes(self.fmu.serializeFMUstate(st))
+        finally:
+            self.fmu.freeFMUstate(st)
+
+    def restore_serialized(self, data: bytes, t: float) -> None:
+        st = self.fmu.deSerializeFMUstate(data)
+        self.fmu.setFMUstate(st)
+        self.fmu.freeFMUstate(st)
+        self.t = t
+
     def close(self) -> None:
         try:
             self.fmu.terminate()

@@ -344,7 +344,8 @@ def _build(d: dict, source: str) -> Params:
 def load_params(path: str | Path | None = None) -> Params:
     """Load a parameter file; ``None`` loads the thesis vehicle shipped with the package."""
     if path is None:
-        text = resources.files("phev_cosim").joinpath("data/thesis_prius_phev.json").read_text()
+        # by this package's own name: inside an FMU the package is bundled under a unique name
+        text = resources.files(__package__).joinpath("data/thesis_prius_phev.json").read_text()
         source = "phev_cosim/data/thesis_prius_phev.json"
     else:
         p = Path(path)

@@ -104,8 +104,8 @@ def _jit_snap():
 _snap_sorted = _jit_snap()
 
 
-def step_numba(stage, inner_grid, inner_row, tab, c2g_next, penalty, out_c2g, out_pol, prune: bool = True) -> None:
-    """One backward step over all states (``prune`` is accepted for API symmetry; unused)."""
+def step_numba(stage, inner_grid, inner_row, tab, c2g_next, penalty, out_c2g, out_pol) -> None:
+    """One backward step over all states: write their cost-to-go and arg-min."""
     kernel = make_kernel(inner_row)
     kernel(stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), stage.aux,
            inner_grid.values, np.ascontiguousarray(tab.T), c2g_next, float(penalty), inner_grid.uniform, inner_grid.x0,
