@@ -56,11 +56,55 @@ def cmd_fmu_convergence(a) -> int:
     return 0
 
 
+def cmd_fmu_env(a) -> int:
+    from .fmu_env import check, shell_lines
+    print("# Environment for a C/C++ FMI host on Linux (e.g. fmusim, the ecos CLI):")
+    for line in shell_lines():
+        print(line)
+    ok = True
+    for what, good, detail in check(a.fmu):
+        ok &= good
+        print(f"# {'ok  ' if good else 'FAIL'} {what}: {detail}")
+    return 0 if ok else 1
+
+
+def cmd_export_crosscheck(a) -> int:
+    from .crosscheck import open_loop_inputs, write_crosscheck
+    from .validate import ValidationConfig, _problem, fmu_for, solve_cached
+    cfg = ValidationConfig(cycle=a.cycle, params=a.params, cache_dir=a.cache_dir)
+    prob = _problem(cfg, a.soc_points)
+    sol, _ = solve_cached(prob, a.cache_dir)
+    steps, start = open_loop_inputs(prob, sol, a.soc0)
+    fmu = fmu_for(prob.params, a.cache_dir)
+    out = Path(a.out)
+    files = write_crosscheck(fmu, steps, start, out, h=a.h)
+    import shutil
+    shutil.copyfile(fmu, out / "PhevPowertrain.fmu")
+    for f in files.values():
+        print(f"wrote {f}")
+    print(f"wrote {out / 'PhevPowertrain.fmu'} (the FMU the reference was made with) and {out / 'start_values.txt'}")
+    return 0
+
+
 def register(sub) -> None:
     p = sub.add_parser("build-fmu", help="build the FMI 2.0 co-simulation FMU and validate it with FMPy")
     p.add_argument("--out", default="build/PhevPowertrain.fmu", help="FMU file (default build/PhevPowertrain.fmu)")
     p.add_argument("--params", default=None, help="vehicle parameter JSON to bundle (default: the thesis vehicle)")
     p.set_defaults(func=cmd_build_fmu)
+
+    p = sub.add_parser("fmu-env", help="print the environment a C/C++ FMI host needs for the FMU, and check it")
+    p.add_argument("fmu", nargs="?", default=None, help="an FMU to check (optional)")
+    p.set_defaults(func=cmd_fmu_env)
+
+    p = sub.add_parser("export-crosscheck", help="write <model>_in.csv, _ref.csv, _ref.opt of a DDP policy replayed open loop (FMI cross-check layout)")
+    p.add_argument("--cycle", default="udds", help="cycle (default udds)")
+    p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")
+    p.add_argument("--soc-points", type=int, default=221, help="SOC mesh of the DDP (default 221)")
+    p.add_argument("--soc0", type=float, default=0.8, help="initial SOC (default 0.8)")
+    p.add_argument("--h", type=float, default=0.01, help="FMU internal step (default 0.01 s)")
+    p.add_argument("--cache-dir", default="build/cache", help="DDP solution and FMU cache (default build/cache)")
+    p.add_argument("--out", default="build/crosscheck", help="output folder (default build/crosscheck)")
+    p.set_defaults(func=cmd_export_crosscheck)
 
     p = sub.add_parser("fmu-convergence", help="run the FMU on a cycle at several internal steps h and tabulate")
     p.add_argument("--cycle", default="udds", help="cycle (default udds)")
