@@ -101,7 +101,8 @@ def cmd_validate(a) -> int:
     cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, soc_points=pts,
                            soc0s=tuple(a.soc0), mode=a.mode, h=a.h, h_check=not a.no_h_check,
                            lookup=a.lookup, forced_start_soc_drop=not a.no_start_drop,
-                           standstill_ke_rule=not a.no_standstill_rule, mid_step_speed=a.mid_step,
+                           standstill_ke_rule=not a.no_standstill_rule,
+                           mid_step_speed=a.mid_step or a.variant == "energy",
                            n_w=a.omega_points, n_T=a.torque_points,
                            workers=a.workers, cache_dir=a.cache_dir,
                            trajectories_for=tuple(sorted({min(pts), max(pts)})),
@@ -235,6 +236,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-start-drop", action="store_true", help="DDP without the forced SOC drop at a start (SPEC 6, artefact 1)")
     p.add_argument("--no-standstill-rule", action="store_true", help="DDP without the kinetic-energy rule at v = 0 (SPEC 6, artefact 2)")
     p.add_argument("--mid-step", action="store_true", help="DDP steps evaluated at mid-step speed (energy-consistent, SPEC 9 suspect 3)")
+    p.add_argument("--variant", choices=("thesis", "energy"), default="thesis",
+                   help="thesis (default: reproduces the thesis) or energy (= --mid-step, the energy-consistent step)")
     p.add_argument("--tolerance", type=float, default=None, metavar="PCT",
                    help="exit 1 unless the densest mesh's gaps (depletion from the highest SOC_0, charge-corrected fuel from the lowest) are within PCT percent")
     p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")

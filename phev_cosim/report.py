@@ -97,10 +97,10 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
             t["ddp"].to_csv(out / f"ddp_{tag}.csv", index=False)
     L = [f"# DDP prediction vs FMU: {cfg.cycle}, {cfg.mode}-loop replay, h = {cfg.h:g} s", "",
          f"Command: `{command}`  ", f"Machine: {machine}  ", f"Wall time: {wall_s:.0f} s", "",
-         "Each DDP solution (thesis variant, n_w = %d, n_T = %d) is replayed through the FMU; the FMU's "
+         "Each DDP solution (%s; n_w = %d, n_T = %d) is replayed through the FMU; the FMU's "
          "result is the judge. Gaps are (DDP - FMU) / FMU. Charge-corrected fuel adds the net chemical "
          "energy drawn from the pack at an engine-to-pack efficiency of %.0f%% (LHV 44.4 MJ/kg)." % (
-             cfg.n_w, cfg.n_T, 100 * ENGINE_TO_PACK_EFFICIENCY), "",
+             _variant(cfg), cfg.n_w, cfg.n_T, 100 * ENGINE_TO_PACK_EFFICIENCY), "",
          "## Headline gaps", "",
          "| SOC points | depletion from 0.8: DDP | FMU | gap | charge-corr. fuel from 0.3 (gal): DDP | FMU | gap | mpg from 0.3: DDP | FMU | DDP/FMU |",
          "|---|---|---|---|---|---|---|---|---|---|"]
@@ -132,6 +132,16 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
     L += ["## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
     (out / "report.md").write_text("\n".join(L))
     return out / "report.md"
+
+
+def _variant(cfg: ValidationConfig) -> str:
+    thesis = (cfg.lookup == "nearest" and cfg.forced_start_soc_drop and cfg.standstill_ke_rule
+              and not cfg.mid_step_speed)
+    if thesis:
+        return "thesis variant: nearest look-ups, forced SOC drop at a start, standstill rule, start-of-step speeds"
+    return (f"look-ups {cfg.lookup}, forced start drop {'on' if cfg.forced_start_soc_drop else 'off'}, "
+            f"standstill rule {'on' if cfg.standstill_ke_rule else 'off'}, "
+            f"{'mid-step' if cfg.mid_step_speed else 'start-of-step'} speeds")
 
 
 def _gap(a: float, b: float) -> str:

@@ -89,3 +89,16 @@ def test_bench_smoke(tmp_path):
     assert set(df["engine"]) == {"numpy", "numba"} and (tmp_path / "bench_scaling.png").exists()
     part = df[df["case"] == "vectorised + partitioned"].iloc[0]
     assert part["partitions"] > 1 and (df["gamma_s_per_step"] > 0).all()
+
+
+def test_energy_consistent_variant_closes_the_soc_gap(tmp_path):
+    """The best variant so far (mid-step evaluation, `--variant energy`) at 1621 points: measured
+    depletion gap from 0.8 +1.4% (thesis variant -7.3%) and largest SOC gap over time 0.005
+    (thesis 0.0195); asserted with 2 points and 0.005 of margin."""
+    cfg = ValidationConfig(soc_points=(1621,), soc0s=(0.8,), workers=1, cache_dir=str(tmp_path / "cache"),
+                           mid_step_speed=True, h_check=False)
+    df, _ = run_validation(cfg, progress=False)
+    r = df.iloc[0]
+    gap = r["ddp_soc_depletion"] / r["fmu_soc_depletion"] - 1
+    assert abs(gap) <= 0.014 + 0.02
+    assert r["max_soc_gap"] <= 0.005 + 0.005
