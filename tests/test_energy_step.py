@@ -36,3 +36,25 @@ def test_mid_step_battery_energy_matches_fmu(params, fmu_path):
         e_fmu = r.get()["E_batt"]
     assert abs(float(m.P_batt) - e_fmu) < 0.01 * e_fmu
     assert abs(float(th.P_batt) - e_fmu) > 3 * abs(float(m.P_batt) - e_fmu)   # the thesis step misses more
+
+
+def test_one_step_errors_vanish_on_the_models_own_trajectory(params, udds):
+    """Feed the diagnostic a 'replay' produced by the DDP model itself (no snapping, actual
+    states): its one-step errors must be zero; on a changed trajectory they must not."""
+    import pandas as pd
+    from phev_cosim.diagnostics import one_step_errors, summarize
+    from phev_cosim.problem import MeshSpec, PHEVProblem
+    from phev_cosim.powertrain import ddp_soc_step
+    prob = PHEVProblem(params, udds.window(20, 80), MeshSpec(n_s=221))
+    n = prob.n_steps
+    soc, fuel = [0.6], [0.0]
+    for k in range(n):                      # engine off all along (input 0 at the off node)
+        m = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, prob.cycle.speed[k], prob.cycle.accel[k], 1.0, prob.options)
+        nxt, _ = ddp_soc_step(params, soc[-1], m.P_batt, False, 1.0, prob.d_soc, prob.options)
+        soc.append(float(nxt))
+        fuel.append(fuel[-1] + float(m.fuel_g))
+    rep = pd.DataFrame({"t_s": np.arange(n + 1), "node_w": 0, "input": 0, "omega_ce": 0.0, "soc": soc, "fuel_g": fuel})
+    s = summarize(one_step_errors(prob, rep))
+    assert abs(s["soc_err_engine_off"]) < 1e-12 and s["fuel_err_g"] == 0
+    rep["soc"] = np.array(soc) * 1.001
+    assert abs(summarize(one_step_errors(prob, rep))["soc_err_engine_off"]) > 1e-6
