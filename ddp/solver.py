@@ -49,8 +49,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     if engine == "numpy":
         plan: PartitionPlan = plan_partitions(n_states, nu, fixed, budget)
     else:
-        # the fused kernel keeps only a few rows per thread: the storage is what must fit
-        plan = plan_partitions(n_states, 1, fixed, budget, bytes_per_pair=64)
+        # the fused kernel keeps only a few rows per thread: the storage (plus ~64 B per state for
+        # the cost-to-go rows) is what must fit; plan_partitions raises with the figure if not
+        plan_partitions(n_states, 1, fixed, budget, bytes_per_pair=64)
         plan = PartitionPlan(n_states, nu, budget, fixed, 64, 1, n_states)
 
     policy = np.empty((N, n_states), dtype=pdt)

@@ -8,7 +8,7 @@ import os
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-from phev_cosim.continuous import MODE_OFF, PowertrainSimulator, StepError
+from phev_cosim.continuous import PowertrainSimulator, StepError
 from phev_cosim.params import load_params
 from phev_cosim.powertrain import CONSTRAINTS
 

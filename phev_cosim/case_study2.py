@@ -7,6 +7,7 @@ Both are :class:`ddp.SeparableProblem`s over (engine speed, SOC) with the batter
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from ddp import Grid, Stage, buffered_linspace
 
@@ -80,12 +81,10 @@ class AlwaysOnProblem:
 
 
 def case_study_2(params: Params, cycle: DriveCycle, window: tuple[int, int], full_cycle: bool = True,
-                 engines: tuple[str, ...] = ("numba", "numpy"), memory_budget: int = 2 << 30) -> "pd.DataFrame":
+                 engines: tuple[str, ...] = ("numba", "numpy"), memory_budget: int = 2 << 30) -> pd.DataFrame:
     """Table 4.4 on this machine: seconds per step of both formulations on the same mesh
     (50 w x 201 SOC x 40 T_e [x 41 T_mg1]), and, with ``full_cycle``, the fuel each finds."""
     import time
-
-    import pandas as pd
 
     from ddp import rollout, solve
     rows = []

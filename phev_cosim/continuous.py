@@ -41,10 +41,6 @@ class SimState:
     violated_now: dict = field(default_factory=lambda: {c: False for c in CONSTRAINTS})
     feasible: bool = True            # no violation during the last communication step
 
-    def copy(self) -> "SimState":
-        d = asdict(self)
-        return SimState(**{**d, "violation_time": dict(d["violation_time"]), "violated_now": dict(d["violated_now"])})
-
 
 class StepError(ValueError):
     """A communication step cannot be taken (bad input); the message says why."""

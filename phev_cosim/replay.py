@@ -61,8 +61,7 @@ def _command(problem: PHEVProblem, i_w: int, u: int) -> tuple[bool, float]:
     return True, (float(problem.trq_vec[u - 1]) if i_w != 0 else 0.0)
 
 
-def _nearest_feasible(problem: PHEVProblem, feas: np.ndarray, i_w: int, i_s: int, on: bool,
-                      w: float, s: float) -> tuple[int, int, str] | None:
+def _nearest_feasible(problem: PHEVProblem, feas: np.ndarray, on: bool, w: float, s: float) -> tuple[int, int, str] | None:
     """Nearest feasible node in mesh steps, engine state kept if at all possible."""
     n_s = len(problem.inner_grid)
     f = feas.reshape(-1, n_s)
@@ -114,7 +113,7 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
             feas = sol.feasible_at(k)
             i_w_cmd, i_s_cmd = i_w, i_s
             if not feas[i_w * n_s + i_s]:
-                found = _nearest_feasible(problem, feas, i_w, i_s, on, w, s)
+                found = _nearest_feasible(problem, feas, on, w, s)
                 if found is None:
                     reason = "no feasible node at this step"
                 else:
