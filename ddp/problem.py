@@ -15,6 +15,10 @@ The total cost of state ``x`` and input ``u`` at step ``k`` is
 
 ``penalty`` where ``valid`` is False (exactly; no cost-to-go), else
 ``(cost + penalty * (not (feasible and ok))) + C2G[k+1][next1, snap(x2_next)]``.
+
+A problem whose ``interpolation`` attribute is true is solved with the cost-to-go read by
+:mod:`ddp.interp`'s feasibility-safe linear rule in the inner state, and in the outer state
+between ``next1`` and ``next1 + 1`` with the stage's weight ``next1_w``.
 """
 from __future__ import annotations
 
@@ -35,6 +39,9 @@ class Stage:
     valid: np.ndarray
     next1: np.ndarray
     aux: np.ndarray
+    next1_w: np.ndarray | None = None    # with interpolation: weight of outer node next1 + 1
+    level1: np.ndarray | None = None     # with interpolation: continuous violation (<= 0: met) of
+                                         # the outer constraints that ``feasible`` leaves out
 
     def check(self, n1: int, n_u: int, n1_max: int) -> None:
         for name in ("cost", "feasible", "valid", "next1"):
@@ -47,6 +54,14 @@ class Stage:
             raise ValueError("Stage.cost/aux: non-finite values would leak into the cost-to-go")
         if self.next1.min() < 0 or self.next1.max() >= n1_max:
             raise ValueError("Stage.next1: outer index out of range")
+        if self.level1 is not None and (self.level1.shape != (n1, n_u) or np.isnan(self.level1).any()):
+            raise ValueError(f"Stage.level1: expected non-NaN values of shape {(n1, n_u)}")
+        if self.next1_w is not None:
+            w = self.next1_w
+            if w.shape != (n1, n_u) or not np.all((w >= 0) & (w <= 1)):
+                raise ValueError(f"Stage.next1_w: expected weights in [0, 1] of shape {(n1, n_u)}")
+            if np.any((w > 0) & (self.next1 >= n1_max - 1)):
+                raise ValueError("Stage.next1_w: a weight on the last outer node's upper neighbour")
 
 
 class SeparableProblem(Protocol):

@@ -25,7 +25,8 @@ class Solution:
     """A solved DDP: ``policy[k, x]`` and the cost-to-go.
 
     ``c2g0`` is the cost-to-go at step 0 (float64); ``c2g`` optionally every step (float32,
-    shape ``(n_steps + 1, n_states)``). ``meta`` holds the problem's identity (parameter hash,
+    shape ``(n_steps + 1, n_states)``; for an interpolating problem the raw ``J`` of :mod:`ddp.interp`,
+    whose feasibility is ``level <= 0``). ``meta`` holds the problem's identity (parameter hash,
     cycle, mesh), the engine, versions, partitions, memory and timings.
     """
 
@@ -36,6 +37,7 @@ class Solution:
     meta: dict = field(default_factory=dict)
     c2g: np.ndarray | None = None
     feasible: np.ndarray | None = None    # packed bits per step: cost-to-go below the penalty
+    level: np.ndarray | None = None       # interpolating problems: level L per step (float32)
 
     def feasible_at(self, k: int) -> np.ndarray:
         """Boolean mask over states: the cost-to-go at step ``k`` is below the infeasibility cost."""
@@ -55,6 +57,8 @@ class Solution:
             arrays["c2g"] = self.c2g
         if self.feasible is not None:
             arrays["feasible"] = self.feasible
+        if self.level is not None:
+            arrays["level"] = self.level
         with open(path, "wb") as f:
             np.savez(f, meta=np.array(json.dumps(self.meta, sort_keys=True, default=str)), **arrays)
         return path
@@ -68,7 +72,8 @@ class Solution:
             meta = json.loads(str(z["meta"]))
             n1, n2 = (int(a) for a in z["shape"])
             sol = cls(z["policy"], z["c2g0"], n1, n2, meta, z["c2g"] if "c2g" in z.files else None,
-                      z["feasible"] if "feasible" in z.files else None)
+                      z["feasible"] if "feasible" in z.files else None,
+                      z["level"] if "level" in z.files else None)
         except (OSError, KeyError, ValueError) as e:
             raise SolutionMismatch(f"{path}: not a phev-cosim DDP solution ({e})") from None
         for key, want in (expect or {}).items():

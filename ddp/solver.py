@@ -9,7 +9,7 @@ from typing import Literal
 import numpy as np
 
 from . import __version__
-from .engines.numpy_engine import step_numpy
+from .engines.numpy_engine import step_numpy, step_numpy_level
 from .memory import PartitionPlan, default_budget, plan_partitions
 from .problem import SeparableProblem
 from .solution import Solution, policy_dtype
@@ -30,7 +30,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     ----------
     engine : "numba" (fused parallel kernel) or "numpy" (the thesis's partitioned arrays)
     memory_budget : bytes for storage plus one partition (default: half the available RAM)
-    store_all_c2g : keep the cost-to-go of every step (float32) in the solution
+    store_all_c2g : keep the cost-to-go of every step (float32) in the solution (and, for an
+        interpolating problem, the level of every step, which its forward pass needs)
     store_feasible : keep, per step, which states have a cost-to-go below the penalty (1 bit each)
     progress : show a progress bar over time steps
     """
@@ -40,8 +41,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     n_states = n1 * n2
     pdt = policy_dtype(nu)
     fixed = N * n_states * pdt.itemsize + 3 * n_states * 8
+    interpolate = bool(getattr(problem, "interpolation", False))
     if store_all_c2g:
-        fixed += (N + 1) * n_states * 4
+        fixed += (N + 1) * n_states * 4 * (2 if interpolate else 1)
     n_bytes_bits = (n_states + 7) // 8
     if store_feasible:
         fixed += N * n_bytes_bits
@@ -64,6 +66,17 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         c2g_all[N] = c2g
     tab = np.ascontiguousarray(problem.inner_tables(), dtype=np.float64)
     penalty = float(problem.infeasible_cost)
+    level = level_all = None
+    if interpolate:
+        # the level-set rule (ddp.interp): J and L per state; c2g reports J, plus the penalty
+        # where L > 0, so that everything downstream reads feasibility as before
+        level = np.ascontiguousarray(problem.terminal_level(), dtype=np.float64)
+        if level.shape != (n_states,):
+            raise ValueError(f"terminal_level: expected shape {(n_states,)}, got {level.shape}")
+        out_L = np.empty(n_states, np.float64)
+        level_all = np.empty((N + 1, n_states), np.float32) if store_all_c2g else None
+        if level_all is not None:
+            level_all[N] = level
     rss0 = _rss_peak_bytes()
     t_stage = t_kernel = 0.0
     t0 = time.perf_counter()
@@ -78,8 +91,21 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         ta = time.perf_counter()
         stage = problem.stage(k)
         stage.check(n1, nu, n1)
+        if stage.next1_w is not None and not interpolate:
+            raise ValueError("Stage.next1_w given, but the problem does not ask for interpolation")
         tb = time.perf_counter()
-        if engine == "numpy":
+        if interpolate:
+            if engine == "numpy":
+                for lo in range(0, n_states, plan.states_per_partition):
+                    hi = min(n_states, lo + plan.states_per_partition)
+                    step_numpy_level(stage, problem.inner_grid, problem.inner_numpy_level, tab, c2g, level,
+                                     lo, hi, out, out_L, pol_k)
+            else:
+                from .engines.numba_engine import step_numba_level
+                step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
+                                 out, out_L, pol_k)
+            level, out_L = out_L, level
+        elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):
                 hi = min(n_states, lo + plan.states_per_partition)
                 step_numpy(stage, problem.inner_grid, problem.inner_numpy, tab, c2g, penalty, lo, hi, out, pol_k)
@@ -93,8 +119,10 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         c2g, out = out, c2g
         if c2g_all is not None:
             c2g_all[k] = c2g
+        if level_all is not None:
+            level_all[k] = level
         if feas_bits is not None:
-            feas_bits[k] = np.packbits(c2g < penalty)
+            feas_bits[k] = np.packbits(c2g < penalty if level is None else level <= 0)
         if bar is not None:
             bar.update(1)
     if bar is not None:
@@ -102,7 +130,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     wall = time.perf_counter() - t0
     meta = {
         "problem": problem.metadata(),
-        "engine": engine,
+        "engine": engine, "interpolation": interpolate,
         "ddp_version": __version__,
         "numpy": np.__version__,
         "python": platform.python_version(),
@@ -117,4 +145,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         "seconds_per_step": wall / max(N, 1),
         "n_states": n_states, "n_inputs": nu, "n_steps": N,
     }
-    return Solution(policy, c2g.copy(), n1, n2, meta, c2g_all, feas_bits)
+    c2g0 = c2g.copy()
+    if level is not None:
+        c2g0 = np.where(level <= 0, c2g0, penalty + np.where(np.isfinite(c2g0), c2g0, penalty))
+    return Solution(policy, c2g0, n1, n2, meta, c2g_all, feas_bits, level_all)

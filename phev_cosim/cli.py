@@ -91,6 +91,32 @@ def cmd_study(a) -> int:
     return 0
 
 
+#: What each ``--variant`` sets; a switch given on the command line adds to it (docs/validation.md).
+VARIANTS = {
+    "thesis": {},
+    "energy": {"mid_step_speed": True},
+    "interp": {"interpolation": "soc", "mid_step_speed": True, "lookup": "linear",
+               "forced_start_soc_drop": False, "standstill_ke_rule": False},
+}
+
+
+def _variant_options(a) -> dict:
+    """The DDP switches of ``validate``: the variant's preset, then each explicit switch."""
+    o = {"lookup": "nearest", "forced_start_soc_drop": True, "standstill_ke_rule": True,
+         "mid_step_speed": False, "interpolation": "nearest", **VARIANTS[a.variant]}
+    if a.lookup is not None:
+        o["lookup"] = a.lookup
+    if a.interpolation is not None:
+        o["interpolation"] = a.interpolation
+    if a.no_start_drop:
+        o["forced_start_soc_drop"] = False
+    if a.no_standstill_rule:
+        o["standstill_ke_rule"] = False
+    if a.mid_step:
+        o["mid_step_speed"] = True
+    return o
+
+
 def cmd_validate(a) -> int:
     import time
     from .report import write_report
@@ -100,9 +126,7 @@ def cmd_validate(a) -> int:
     pts = tuple(a.soc_points)
     cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, soc_points=pts,
                            soc0s=tuple(a.soc0), mode=a.mode, h=a.h, h_check=not a.no_h_check,
-                           lookup=a.lookup, forced_start_soc_drop=not a.no_start_drop,
-                           standstill_ke_rule=not a.no_standstill_rule,
-                           mid_step_speed=a.mid_step or a.variant == "energy",
+                           **_variant_options(a),
                            n_w=a.omega_points, n_T=a.torque_points,
                            workers=a.workers, cache_dir=a.cache_dir,
                            trajectories_for=tuple(sorted({min(pts), max(pts)})),
@@ -186,6 +210,7 @@ def _executor_opts(p) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from ddp import ENGINES
     from .maps import LOOKUPS
+    from .problem import INTERPOLATIONS
     ap = argparse.ArgumentParser(prog="python -m phev_cosim",
                                  description="DDP energy management of a power-split PHEV, validated against an FMI 2.0 FMU.")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
@@ -230,14 +255,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--h", type=float, default=0.01, help="FMU internal step, s (default 0.01)")
     p.add_argument("--no-h-check", action="store_true", help="skip the second replay at 2h that checks convergence in h")
     p.add_argument("--h-check-all", action="store_true", help="check convergence in h on every mesh (default: coarsest and densest)")
-    p.add_argument("--lookup", choices=LOOKUPS, default="nearest", help="DDP map look-up rule (default nearest)")
+    p.add_argument("--lookup", choices=LOOKUPS, default=None, help="DDP map look-up rule (default: the variant's; thesis: nearest)")
+    p.add_argument("--interpolation", choices=INTERPOLATIONS, default=None,
+                   help="DDP cost-to-go read at a next state: nearest node (thesis), or the level-set linear "
+                        "interpolation in SOC ('soc') or SOC and engine speed ('soc+omega') (default: the variant's)")
     p.add_argument("--omega-points", type=int, default=50, help="DDP engine-speed mesh points incl. 'off' (default 50)")
     p.add_argument("--torque-points", type=int, default=50, help="DDP engine-torque mesh points (default 50)")
     p.add_argument("--no-start-drop", action="store_true", help="DDP without the forced SOC drop at a start (SPEC 6, artefact 1)")
     p.add_argument("--no-standstill-rule", action="store_true", help="DDP without the kinetic-energy rule at v = 0 (SPEC 6, artefact 2)")
     p.add_argument("--mid-step", action="store_true", help="DDP steps evaluated at mid-step speed (energy-consistent, SPEC 9 suspect 3)")
-    p.add_argument("--variant", choices=("thesis", "energy"), default="thesis",
-                   help="thesis (default: reproduces the thesis) or energy (= --mid-step, the energy-consistent step)")
+    p.add_argument("--variant", choices=tuple(VARIANTS), default="thesis",
+                   help="thesis (default: reproduces the thesis), energy (= --mid-step, the energy-consistent step) "
+                        "or interp (level-set interpolation in SOC, mid-step, linear maps, no start drop, "
+                        "no standstill rule; issue 8)")
     p.add_argument("--tolerance", type=float, default=None, metavar="PCT",
                    help="exit 1 unless the densest mesh's gaps (depletion from the highest SOC_0, charge-corrected fuel from the lowest) are within PCT percent")
     p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")

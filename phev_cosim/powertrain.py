@@ -303,6 +303,11 @@ class MechanicalStep:
     feasible: np.ndarray        # bool, every SOC-free constraint holds
     violations: dict = field(repr=False)
     signals: dict = field(repr=False)
+    # for the level-set DDP (ddp.interp): the step's constraints without the two on the next
+    # engine and M/G1 speeds, and those two as one continuous violation (<= 0: met), in
+    # fractions of each speed range, so that a boundary in engine speed can fall between nodes
+    hard_feasible: np.ndarray | None = field(default=None, repr=False)
+    speed_margin: np.ndarray | None = field(default=None, repr=False)
 
 
 def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
@@ -335,6 +340,15 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
         s["viol_batt_power"] = (case != OFF2ON) & ((P_batt < b.P_min) | (P_batt > b.P_max))
     m1, e = p.mg1, p.engine
     viol = {k[5:]: np.asarray(s[k]).copy() for k in s if k.startswith("viol_")}
+    hard = np.ones(np.shape(P_batt), bool)
+    for k in DDP_CONSTRAINTS:
+        if k not in ("soc", "pack_power", "nonfinite"):
+            hard &= ~viol[k]                    # start-of-step checks only, so far
+    with np.errstate(invalid="ignore"):
+        margin = np.maximum(
+            (np.maximum(m1.speed_min - ws1_next, ws1_next - m1.speed_max)) / (m1.speed_max - m1.speed_min),
+            _where(case == ON2ON, np.maximum(e.omega_min - w_next, w_next - e.omega_max) / (e.omega_max - e.omega_min),
+                   -np.inf))
     viol["mg1_speed"] = viol["mg1_speed"] | (ws1_next < m1.speed_min) | (ws1_next > m1.speed_max)
     viol["engine_speed"] = viol["engine_speed"] | ((case == ON2ON) & ((w_next < e.omega_min) | (w_next > e.omega_max)))
     viol["nonfinite"] = viol["nonfinite"] | ~np.isfinite(w_next) | ~np.isfinite(P_batt)
@@ -345,10 +359,12 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
         feasible &= ~viol[k]
     bad = ~np.isfinite(P_batt) | ~np.isfinite(w_next)
     fuel = _where(np.isfinite(s["fuel_rate"]), s["fuel_rate"], 0.0) * dt
+    hard = hard & ~viol["nonfinite"] & np.isfinite(margin)
     return MechanicalStep(
         P_batt=_where(bad, 0.0, P_batt), fuel_g=fuel,
         omega_ce_next=_where(bad, omega_ce, w_next), start=case == OFF2ON,
         feasible=feasible, violations=viol, signals=s,
+        hard_feasible=hard, speed_margin=_where(np.isfinite(margin), margin, 0.0),
     )
 
 

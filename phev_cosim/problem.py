@@ -14,6 +14,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from ddp import Grid, Stage, buffered_linspace
+from ddp.interp import inner_weights
 
 from .battery import pack_current, pack_maps
 from .cycles import DriveCycle
@@ -102,6 +103,51 @@ def inner_numpy(aux, soc, tab):
     return nxt, ok
 
 
+def inner_numpy_level(aux, soc, tab):
+    """SOC_next, deliverability and the SOC-limit violation ``g`` (<= 0: inside) for the
+    level-set rule of :mod:`ddp.interp` (same arithmetic as the numba ``inner_level``)."""
+    P = aux[..., 0]
+    drop = aux[..., 1]
+    voc, rdis, rch, dtq, lo, hi = (tab[..., i] for i in range(6))
+    r = np.where(P > 0, rdis, rch)
+    deliv = voc * voc - 4.0 * r * P >= 0
+    with np.errstate(invalid="ignore"):
+        cur = pack_current(voc, r, np.where(deliv, P, 0.0))
+    nxt = np.where(deliv, soc - cur * dtq, soc)
+    nxt = np.where(drop > 0, np.minimum(nxt, soc - drop), nxt)
+    g = np.maximum(np.maximum(lo - soc, soc - hi), np.maximum(lo - nxt, nxt - hi))
+    return nxt, deliv, g
+
+
+@lru_cache(maxsize=1)
+def _make_inner_level():
+    import numba
+    current = numba.njit(inline="always")(pack_current)
+
+    @numba.njit(error_model="numpy")
+    def inner_level(aux_u, soc, tab_t, out_next, out_ok, out_g):
+        P = aux_u[0]
+        drop = aux_u[1]
+        voc = tab_t[0]
+        r = tab_t[1] if P > 0 else tab_t[2]
+        dtq = tab_t[3, 0]
+        lo = tab_t[4, 0]
+        hi = tab_t[5, 0]
+        for i in range(soc.shape[0]):
+            s = soc[i]
+            v = voc[i]
+            rr = r[i]
+            deliv = v * v - 4.0 * rr * P >= 0
+            nxt = s - current(v, rr, P) * dtq if deliv else s
+            if drop > 0 and s - drop < nxt:
+                nxt = s - drop
+            out_next[i] = nxt
+            out_ok[i] = deliv
+            out_g[i] = max(max(lo - s, s - hi), max(lo - nxt, nxt - hi))
+
+    return inner_level
+
+
 @lru_cache(maxsize=1)  # compile once per process; every problem shares it
 def _make_inner_row():
     import numba
@@ -131,6 +177,9 @@ def _make_inner_row():
     return inner_row
 
 
+INTERPOLATIONS = ("nearest", "soc", "soc+omega")
+
+
 class PHEVProblem:
     """The thesis's DDP problem on one drive cycle (SPEC 7).
 
@@ -140,12 +189,18 @@ class PHEVProblem:
     cycle : the speed trace (its ``dt`` is the DDP step)
     mesh : mesh sizes (default: Table 4.5 with 1621 SOC points)
     options : model switches (default: :meth:`ModelOptions.thesis`)
+    interpolation : how the cost-to-go is read at a next state (issue 8): ``"nearest"`` (the
+        thesis, A.9), ``"soc"`` (feasibility-safe linear in SOC, nearest in engine speed) or
+        ``"soc+omega"`` (linear in both; between running-engine nodes only, "off" stays a node)
     """
 
     infeasible_cost = INFEASIBLE_COST
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
-                 options: ModelOptions | None = None):
+                 options: ModelOptions | None = None, interpolation: str = "nearest"):
+        if interpolation not in INTERPOLATIONS:
+            raise ValueError(f"interpolation: expected one of {INTERPOLATIONS}, got {interpolation!r}")
+        self.interp_mode = interpolation
         self.params = params
         self.cycle = cycle
         self.mesh = mesh
@@ -166,9 +221,41 @@ class PHEVProblem:
     # -- ddp.SeparableProblem --------------------------------------------------------------
     inner_numpy = staticmethod(inner_numpy)
 
+    @property
+    def interpolation(self) -> bool:
+        """The solver reads the cost-to-go by ddp.interp's rule (not the nearest node)."""
+        return self.interp_mode != "nearest"
+
+    def outer_next(self, omega_next, case) -> tuple[np.ndarray, np.ndarray | None]:
+        """Next engine-speed node(s): the nearest node, or with ``soc+omega`` the lower running
+        node and the weight of the one above (a stop or an engine that stays off: node 0)."""
+        if self.interp_mode != "soc+omega":
+            return self.outer_grid.snap(omega_next), None
+        on_grid = self._on_grid
+        lo, t = inner_weights(on_grid, omega_next)
+        running = (np.asarray(case) == ON2ON) | (np.asarray(case) == OFF2ON)
+        return np.where(running, lo + 1, 0), np.where(running, t, 0.0)
+
+    @cached_property
+    def _on_grid(self) -> Grid:
+        return Grid.from_values(self.outer_grid.values[1:])
+
+    inner_numpy_level = staticmethod(inner_numpy_level)
+
     @cached_property
     def inner_numba(self):
         return _make_inner_row()
+
+    @cached_property
+    def inner_numba_level(self):
+        return _make_inner_level()
+
+    def terminal_level(self) -> np.ndarray:
+        """Level at the last sample (:mod:`ddp.interp`): the SOC-limit violation of each node."""
+        b = self.params.battery
+        s = self.inner_grid.values
+        g = np.maximum(b.SOC_min - s, s - b.SOC_max)
+        return np.tile(g, len(self.outer_grid))
 
     def mechanical(self, k):
         """The model's SOC-free step at every (engine-speed node, input) for step ``k``, or for an
@@ -188,16 +275,22 @@ class PHEVProblem:
             m = self.mechanical(ks)
             drop = np.where(m.start & self.options.forced_start_soc_drop, self.d_soc, 0.0)
             shape = (len(ks),) + self._case.shape
+            lvl = self.interpolation    # level set: the next-speed limits are continuous (ddp.interp)
             self._chunk = (c0, {
                 "cost": np.ascontiguousarray(np.broadcast_to(m.fuel_g * self.params.grams_to_gallons, shape)),
-                "feasible": np.ascontiguousarray(np.broadcast_to(m.feasible & self._valid, shape)),
-                "next1": self.outer_grid.snap(np.broadcast_to(m.omega_ce_next, shape)),
+                "feasible": np.ascontiguousarray(np.broadcast_to((m.hard_feasible if lvl else m.feasible)
+                                                                 & self._valid, shape)),
+                "level1": np.ascontiguousarray(np.broadcast_to(m.speed_margin, shape)) if lvl else None,
+                "next1_w": self.outer_next(np.broadcast_to(m.omega_ce_next, shape),
+                                           np.broadcast_to(self._case, shape)),
                 "aux": np.stack([np.broadcast_to(m.P_batt, shape), np.broadcast_to(drop, shape)], axis=-1),
             })
         c = self._chunk[1]
         i = k - c0
+        nxt, w = c["next1_w"]
         return Stage(cost=c["cost"][i], feasible=c["feasible"][i], valid=self._valid,
-                     next1=c["next1"][i], aux=c["aux"][i])
+                     next1=nxt[i], aux=c["aux"][i], next1_w=None if w is None else w[i],
+                     level1=None if c["level1"] is None else c["level1"][i])
 
     def inner_tables(self) -> np.ndarray:
         return pack_tables(self.params, self.inner_grid, self.dt)
@@ -207,9 +300,12 @@ class PHEVProblem:
 
     def metadata(self) -> dict:
         speed_hash = hashlib.sha256(np.ascontiguousarray(self.cycle.speed).tobytes()).hexdigest()[:16]
-        return {
+        meta = {
             "params_sha256": self.params.sha256, "cycle": self.cycle.name, "cycle_sha": speed_hash,
             "dt": self.dt, "mesh": [self.mesh.n_w, self.mesh.n_s, self.mesh.n_T],
             "options": repr(self.options), "code_version": CODE_VERSION,
         }
+        if self.interpolation:          # absent for "nearest", so the thesis's cache keys stay
+            meta["interpolation"] = self.interp_mode
+        return meta
 

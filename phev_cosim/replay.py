@@ -22,6 +22,7 @@ from ddp import Solution
 
 from .forward import forward_pass
 from .fmu_run import FmuRunner
+from .lookahead import InterpolatedPolicy, forward_interpolated
 from .problem import PHEVProblem
 
 #: Engine-to-pack efficiency for the charge correction: fuel energy (LHV) to pack chemical energy
@@ -89,9 +90,14 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
     """
     if mode not in ("closed", "open"):
         raise ValueError(f"replay mode: expected 'closed' or 'open', got {mode!r}")
-    if sol.feasible is None:
+    pol = None
+    if problem.interpolation:
+        pol = InterpolatedPolicy(problem, sol)
+        ddp_df, ddp_sum = forward_interpolated(problem, sol, soc0)
+    elif sol.feasible is None:
         raise ValueError("replay: the solution has no per-step feasibility mask; solve with store_feasible=True")
-    ddp_df, ddp_sum = forward_pass(problem, sol, soc0)
+    else:
+        ddp_df, ddp_sum = forward_pass(problem, sol, soc0)
     cyc, N, n_s = problem.cycle, sol.n_steps, sol.n2
     w0, s0 = ddp_sum["omega0"], ddp_sum["soc0"]
     fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h})
@@ -109,6 +115,13 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         if mode == "open":
             i_w_cmd = int(problem.outer_grid.snap(ddp_df["omega_ce"].iloc[k]))
             u = int(ddp_df["input"].iloc[k])
+        elif pol is not None:
+            # interpolating DDP: one step re-chosen at the FMU's own state (phev_cosim.lookahead)
+            c = pol.choose(k, w, s, on)
+            i_w_cmd, u = (1 if on else 0), c.u
+            if not c.feasible:
+                reason = f"no input with a feasible continuation (least violation {c.level:.3g} chosen)"
+                fallbacks += 1
         else:
             feas = sol.feasible_at(k)
             i_w_cmd, i_s_cmd = i_w, i_s

@@ -136,12 +136,13 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
 
 def _variant(cfg: ValidationConfig) -> str:
     thesis = (cfg.lookup == "nearest" and cfg.forced_start_soc_drop and cfg.standstill_ke_rule
-              and not cfg.mid_step_speed)
+              and not cfg.mid_step_speed and cfg.interpolation == "nearest")
     if thesis:
         return "thesis variant: nearest look-ups, forced SOC drop at a start, standstill rule, start-of-step speeds"
     return (f"look-ups {cfg.lookup}, forced start drop {'on' if cfg.forced_start_soc_drop else 'off'}, "
             f"standstill rule {'on' if cfg.standstill_ke_rule else 'off'}, "
-            f"{'mid-step' if cfg.mid_step_speed else 'start-of-step'} speeds")
+            f"{'mid-step' if cfg.mid_step_speed else 'start-of-step'} speeds, "
+            f"cost-to-go {'nearest node' if cfg.interpolation == 'nearest' else 'level-set interpolated in ' + cfg.interpolation}")
 
 
 def _gap(a: float, b: float) -> str:

@@ -39,6 +39,7 @@ class ValidationConfig:
     forced_start_soc_drop: bool = True     # DDP artefacts (SPEC 6); switch off to measure their share
     standstill_ke_rule: bool = True
     mid_step_speed: bool = False
+    interpolation: str = "nearest"         # "soc" / "soc+omega": the level-set DDP (issue 8)
     engine: str = "numba"
     workers: int = 2
     cache_dir: str = "build/cache"
@@ -71,7 +72,8 @@ def _problem(cfg: ValidationConfig, n_s: int):
                        MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T),
                        ModelOptions.thesis(lookup=cfg.lookup, forced_start_soc_drop=cfg.forced_start_soc_drop,
                                            standstill_ke_rule=cfg.standstill_ke_rule,
-                                           mid_step_speed=cfg.mid_step_speed))
+                                           mid_step_speed=cfg.mid_step_speed),
+                       interpolation=cfg.interpolation)
 
 
 def cache_key(problem) -> str:
@@ -88,7 +90,7 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba"):
             return Solution.load(path, expect=problem.metadata()), True
         except SolutionMismatch:
             path.unlink()
-    sol = solve(problem, engine=engine, store_feasible=True)
+    sol = solve(problem, engine=engine, store_feasible=True, store_all_c2g=problem.interpolation)
     sol.save(path)
     return sol, False
 
