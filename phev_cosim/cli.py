@@ -91,30 +91,13 @@ def cmd_study(a) -> int:
     return 0
 
 
-#: What each ``--variant`` sets; a switch given on the command line adds to it (docs/validation.md).
-VARIANTS = {
-    "thesis": {},
-    "energy": {"mid_step_speed": True},
-    "interp": {"interpolation": "soc", "mid_step_speed": True, "lookup": "linear",
-               "forced_start_soc_drop": False, "standstill_ke_rule": False},
-}
-
-
 def _variant_options(a) -> dict:
     """The DDP switches of ``validate``: the variant's preset, then each explicit switch."""
-    o = {"lookup": "nearest", "forced_start_soc_drop": True, "standstill_ke_rule": True,
-         "mid_step_speed": False, "interpolation": "nearest", **VARIANTS[a.variant]}
-    if a.lookup is not None:
-        o["lookup"] = a.lookup
-    if a.interpolation is not None:
-        o["interpolation"] = a.interpolation
-    if a.no_start_drop:
-        o["forced_start_soc_drop"] = False
-    if a.no_standstill_rule:
-        o["standstill_ke_rule"] = False
-    if a.mid_step:
-        o["mid_step_speed"] = True
-    return o
+    from .variants import switches
+    return switches(a.variant, lookup=a.lookup, interpolation=a.interpolation,
+                    forced_start_soc_drop=False if a.no_start_drop else None,
+                    standstill_ke_rule=False if a.no_standstill_rule else None,
+                    mid_step_speed=True if a.mid_step else None)
 
 
 def cmd_validate(a) -> int:
@@ -158,6 +141,18 @@ def cmd_bench(a) -> int:
     from .cycles import load_cycle
     from .params import load_params
     params, cycle = load_params(a.params), load_cycle("udds")
+    if a.variants:
+        from .bench_variants import variant_solve_times, variants_markdown
+        pts = (61, 81) if a.quick else (221, 421, 621)
+        cyc = cycle.window(0, 60) if a.quick else cycle
+        df = variant_solve_times(params, cyc, pts, reps=1 if a.quick else a.reps, progress=not a.no_progress)
+        out = Path(a.out)
+        out.mkdir(parents=True, exist_ok=True)
+        md = variants_markdown(df, "python -m phev_cosim " + " ".join(sys.argv[1:]), machine_description())
+        df.to_csv(out / "bench_variants.csv", index=False)
+        (out / "bench_variants.md").write_text(md)
+        print(md)
+        return 0
     window = (a.window_start, a.window_start + a.window_steps + 1)
     df = run_bench(params, cycle, default_cases(a.quick), window, progress=not a.no_progress)
     out = Path(a.out)
@@ -211,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     from ddp import ENGINES
     from .maps import LOOKUPS
     from .problem import INTERPOLATIONS
+    from .variants import VARIANTS
     ap = argparse.ArgumentParser(prog="python -m phev_cosim",
                                  description="DDP energy management of a power-split PHEV, validated against an FMI 2.0 FMU.")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
@@ -290,6 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmark the DDP engines (thesis gamma, evaluations/s, memory, scaling)")
     p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")
     p.add_argument("--quick", action="store_true", help="tiny meshes only (the CI smoke test)")
+    p.add_argument("--variants", action="store_true",
+                   help="instead: full-UDDS solve times of the DDP variants (thesis, interp soc, soc+omega) at 221/421/621 SOC points, ratio to thesis")
+    p.add_argument("--reps", type=int, default=3, help="alternating repetitions for --variants (default 3)")
     p.add_argument("--case-study-2", action="store_true", help="also Table 4.4: three vs four meshed variables (slow: solves full UDDS)")
     p.add_argument("--window-start", type=int, default=600, help="first UDDS step of the timed window (default 600)")
     p.add_argument("--window-steps", type=int, default=30, help="decision steps timed per case (default 30)")

@@ -92,6 +92,24 @@ class InterpolatedPolicy:
                       soc_next=float(x2n[u]), omega_next=w_next, case=int(case[u]),
                       T_e=float(T_e[u]), P_batt=float(m.P_batt[u]), fuel_g=float(m.fuel_g[u]), signals=sig)
 
+    def choose_with_fallback(self, k: int, omega: float, soc: float, on: bool) -> tuple[Choice, str]:
+        """:meth:`choose`, or, when no input has a feasible continuation from the plant's state,
+        the choice at the nearest engine-speed node (in the same on/off state) that has one.
+
+        The plant's engine speed drifts off the mesh while the DDP's snaps (SPEC 9, suspect 2);
+        the fallback keeps the engine's state, so it never toggles the engine by itself. SOC
+        needs no search: it is carried exactly. Returns the choice and the reason ("" if none).
+        """
+        c = self.choose(k, omega, soc, on)
+        if c.feasible or not on:
+            return c, ""
+        nodes = self.problem.outer_grid.values[1:]
+        for w in nodes[np.argsort(np.abs(nodes - omega), kind="stable")]:
+            alt = self.choose(k, float(w), soc, True)
+            if alt.feasible:
+                return alt, f"no feasible input at {omega:.1f} rad/s; used the node at {w:.1f} rad/s"
+        return c, f"no feasible input at any engine speed (least violation {c.level:.3g} chosen)"
+
     def start_omega(self, soc0: float) -> float:
         """The engine-speed node (0 = off) with the best step-0 value at ``soc0`` (B.1)."""
         pr, n1 = self.problem, self.sol.n1

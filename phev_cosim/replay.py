@@ -9,6 +9,12 @@ the input of the nearest *feasible* node, nearest in mesh steps over both engine
 among the nodes whose engine is in the FMU's current on/off state; only when no such node exists
 may a node of the other state be used. So the fallback never toggles the engine by itself, which
 is what made the naive fallbacks chatter (SPEC 9). Every fallback step is recorded with its reason.
+
+**Interpolating DDP** (``interpolation != "nearest"``, issue 8): no node input is reused; at each
+DDP step the input is re-chosen at the FMU's own state by one DDP step on the interpolated
+cost-to-go and level (:mod:`phev_cosim.lookahead`), and the prediction is the DDP's own
+continuous-SOC forward pass. Its fallback, when no input from the FMU's state has a feasible
+continuation, is the choice at the nearest engine-speed node that has one, engine state kept.
 """
 from __future__ import annotations
 
@@ -117,11 +123,9 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
             u = int(ddp_df["input"].iloc[k])
         elif pol is not None:
             # interpolating DDP: one step re-chosen at the FMU's own state (phev_cosim.lookahead)
-            c = pol.choose(k, w, s, on)
+            c, reason = pol.choose_with_fallback(k, w, s, on)
             i_w_cmd, u = (1 if on else 0), c.u
-            if not c.feasible:
-                reason = f"no input with a feasible continuation (least violation {c.level:.3g} chosen)"
-                fallbacks += 1
+            fallbacks += bool(reason)
         else:
             feas = sol.feasible_at(k)
             i_w_cmd, i_s_cmd = i_w, i_s

@@ -102,3 +102,30 @@ def test_energy_consistent_variant_closes_the_soc_gap(tmp_path):
     gap = r["ddp_soc_depletion"] / r["fmu_soc_depletion"] - 1
     assert abs(gap) <= 0.014 + 0.02
     assert r["max_soc_gap"] <= 0.005 + 0.005
+
+
+@pytest.fixture(scope="module")
+def interp_validation(tmp_path_factory):
+    d = tmp_path_factory.mktemp("val_interp")
+    cfg = ValidationConfig(soc_points=(421, 621), workers=2, cache_dir=str(d / "cache"), h_check_for=(621,),
+                           interpolation="soc", mid_step_speed=True, lookup="linear",
+                           forced_start_soc_drop=False, standstill_ke_rule=False)
+    df, _ = run_validation(cfg, progress=False)
+    return df, gaps(df)
+
+
+def test_interp_variant_meets_the_issue_8_target(interp_validation):
+    """Issue 8's target, asserted as stated there (not from a measurement): at 621 SOC points
+    or fewer, the DDP's SOC depletion from 0.8 and its charge-corrected fuel from 0.3 each
+    within 5% of the FMU's (closed loop, h = 0.01 s). Measured (docs/validation.md): -1.2% and
+    -2.8% at 621 points, -1.2% and -3.4% at 421."""
+    df, g = interp_validation
+    for n in (421, 621):
+        r = g[g["soc_points"] == n].iloc[0]
+        assert r["ddp_feasible"]
+        assert abs(r["depletion_gap"]) <= 0.05, n
+        assert abs(r["cc_fuel_gap"]) <= 0.05, n
+    d = df[df["soc_points"] == 621].set_index("soc0")
+    for s0 in (0.8, 0.3):                         # and the replays behind it are converged in h
+        assert bool(d.loc[s0, "h_converged"]), s0
+        assert d.loc[s0, "fold_s"] == 0.0
