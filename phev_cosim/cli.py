@@ -136,6 +136,18 @@ def cmd_validate(a) -> int:
     return 0
 
 
+def cmd_compare(a) -> int:
+    from .compare import compare, compare_markdown
+    df = compare(a.reports, a.bench)
+    md = compare_markdown(df, "python -m phev_cosim " + " ".join(sys.argv[1:]))
+    if a.out:
+        Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.out).write_text(md)
+        df.to_csv(Path(a.out).with_suffix(".csv"), index=False)
+    print(md)
+    return 0
+
+
 def cmd_bench(a) -> int:
     from .bench import bench_markdown, bench_plot, default_cases, run_bench
     from .cycles import load_cycle
@@ -282,6 +294,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     _executor_opts(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("compare", help="one table over several validate reports: variant x SOC mesh -> prediction, FMU, gap")
+    p.add_argument("reports", nargs="+", help="validate report folders (each with results.json)")
+    p.add_argument("--bench", default=None, help="bench_variants.csv of `bench --variants`, for solve times")
+    p.add_argument("--out", default=None, help="also write the table here (Markdown) and a .csv beside it")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("bench", help="benchmark the DDP engines (thesis gamma, evaluations/s, memory, scaling)")
     p.add_argument("--params", default=None, help="vehicle parameter JSON (default: the thesis vehicle)")

@@ -74,6 +74,18 @@ def _fix_model_description(xml: bytes, guid: str) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+def code_tag() -> str:
+    """A hash of the code an FMU bundles (the package and the slave), for caches of built FMUs."""
+    h = hashlib.sha256()
+    pkg = _package_dir()
+    for f in sorted(pkg.rglob("*.py")) + sorted(pkg.rglob("*.json")):
+        if "__pycache__" not in f.parts:
+            h.update(f.relative_to(pkg).as_posix().encode())
+            h.update(f.read_bytes())
+    h.update(_slave_source().read_bytes())
+    return h.hexdigest()[:10]
+
+
 def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = None) -> Path:
     """Build the FMU at ``out`` (default ``build/PhevPowertrain.fmu``) for a vehicle file."""
     from pythonfmu.builder import FmuBuilder

@@ -129,15 +129,21 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
     """The interpolating DDP's prediction: its own continuous state, the input re-chosen each step.
 
     Same columns and summary keys as :func:`phev_cosim.forward.forward_pass` (``free_step`` and
-    ``wasted_step`` are always False: nothing is snapped).
+    ``wasted_step`` are always False: nothing is snapped), plus ``fallback`` per step and
+    ``moved_steps``: steps at which the engine speed was moved to the nearest node with a
+    feasible input (:meth:`InterpolatedPolicy.choose_with_fallback`).
     """
     pol = InterpolatedPolicy(problem, sol)
     w = pol.start_omega(soc0) if omega0 is None else float(omega0)
     s, on = float(soc0), w > 0
-    rows, infeasible = [], 0
+    rows, infeasible, moved = [], 0, 0
     pen = problem.infeasible_cost
     for k in range(sol.n_steps):
-        c = pol.choose(k, w, s, on)
+        # as the replay: if the continuous engine speed has left the feasible set (by less than a
+        # cell, where a hard limit is resolved to the nearest node), continue from the nearest
+        # engine-speed node that has a feasible input; counted in the summary
+        c, reason = pol.choose_with_fallback(k, w, s, on)
+        moved += bool(reason) and c.feasible
         step_ok = c.feasible
         infeasible += not step_ok
         rows.append({
@@ -146,7 +152,7 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
             **c.signals, "P_batt": c.P_batt, "fuel_g": c.fuel_g,
             "cost_gal": c.cost_gal + (0.0 if step_ok else pen), "feasible": step_ok, "level": c.level,
             "soc_next_model": c.soc_next, "soc_next": c.soc_next, "omega_ce_next": c.omega_next,
-            "free_step": False, "wasted_step": False,
+            "free_step": False, "wasted_step": False, "fallback": reason,
         })
         on = c.case in (ON2ON, OFF2ON)
         w, s = (c.omega_next if on else 0.0), c.soc_next
@@ -159,6 +165,6 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
         "soc_depletion": float(soc0) - s, "fuel_gal": fuel, "fuel_g": fuel_g,
         "distance_mi": miles, "mpg": miles / fuel if fuel > 0 else float("inf"),
         "feasible": fuel <= NO_SOLUTION, "engine_starts": int((df["case"] == "OFF2ON").sum()),
-        "free_steps": 0, "wasted_steps": 0, "infeasible_steps": infeasible,
+        "free_steps": 0, "wasted_steps": 0, "infeasible_steps": infeasible, "moved_steps": moved,
     }
     return df, summary

@@ -24,8 +24,9 @@ from .powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, ModelOptions, ddp_mechan
 LBFT = 1.356            # N*m per lb-ft (A.2)
 INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
-CODE_VERSION = "phev-ddp-1"
-STAGE_CHUNK = 64        # time steps of the mechanical model evaluated at once  # bump when the DDP's numbers may change (cache keys)
+CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
+LEVEL_SET_VERSION = 3        # the same for the interpolating DDP only
+STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
 
 
 @dataclass(frozen=True)
@@ -307,5 +308,6 @@ class PHEVProblem:
         }
         if self.interpolation:          # absent for "nearest", so the thesis's cache keys stay
             meta["interpolation"] = self.interp_mode
+            meta["level_set_version"] = LEVEL_SET_VERSION
         return meta
 

@@ -178,7 +178,7 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         "ddp_engine_starts": ddp_sum["engine_starts"],
         "fmu_engine_starts": int(np.sum((eng[1:] != 0) & (eng[:-1] == 0))),
         "ddp_free_steps": ddp_sum["free_steps"], "ddp_wasted_steps": ddp_sum["wasted_steps"],
-        "ddp_feasible": ddp_sum["feasible"],
+        "ddp_feasible": ddp_sum["feasible"], "ddp_moved_steps": ddp_sum.get("moved_steps", 0),
         "fallback_steps": fallbacks, "fmu_violation_s": viol, "fmu_violation_total_s": float(sum(viol.values())),
         "fold_s": viol.get("fold", 0.0),
     }

@@ -96,9 +96,9 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba"):
 
 
 def fmu_for(params, cache_dir: str | Path) -> Path:
-    """The FMU of this vehicle, built once into the cache (keyed by the parameter hash)."""
-    from .fmu_build import build_fmu
-    path = Path(cache_dir) / f"PhevPowertrain_{params.sha256[:12]}.fmu"
+    """The FMU of this vehicle, built once into the cache (keyed by the parameter and code hashes)."""
+    from .fmu_build import build_fmu, code_tag
+    path = Path(cache_dir) / f"PhevPowertrain_{params.sha256[:12]}_{code_tag()}.fmu"
     if not path.exists():
         vehicle = Path(cache_dir) / f"vehicle_{params.sha256[:12]}_{os.getpid()}.json"
         vehicle.write_text(json.dumps(params.raw))

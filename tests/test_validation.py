@@ -91,6 +91,16 @@ def test_bench_smoke(tmp_path):
     assert part["partitions"] > 1 and (df["gamma_s_per_step"] > 0).all()
 
 
+def test_bench_variants_smoke(tmp_path):
+    """The variant timing (issue 8's 2x criterion) runs and writes its table; no timing asserted."""
+    assert main(["bench", "--variants", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
+    import pandas as pd
+    df = pd.read_csv(tmp_path / "bench_variants.csv")
+    assert set(df["variant"]) == {"thesis", "interp (soc)", "interp (soc+omega)"}
+    assert (df[df["variant"] == "thesis"]["ratio_to_thesis"] == 1.0).all() and (df["solve_s"] > 0).all()
+    assert "ratio to thesis" in (tmp_path / "bench_variants.md").read_text()
+
+
 def test_energy_consistent_variant_closes_the_soc_gap(tmp_path):
     """The best variant so far (mid-step evaluation, `--variant energy`) at 1621 points: measured
     depletion gap from 0.8 +1.4% (thesis variant -7.3%) and largest SOC gap over time 0.005
