@@ -137,8 +137,10 @@ def cmd_validate(a) -> int:
 
 
 def cmd_compare(a) -> int:
-    from .compare import compare, compare_markdown
+    from .compare import compare, compare_markdown, compare_plot
     df = compare(a.reports, a.bench)
+    if a.plot:
+        compare_plot(df, a.plot)
     md = compare_markdown(df, "python -m phev_cosim " + " ".join(sys.argv[1:]))
     if a.out:
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
@@ -299,6 +301,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("reports", nargs="+", help="validate report folders (each with results.json)")
     p.add_argument("--bench", default=None, help="bench_variants.csv of `bench --variants`, for solve times")
     p.add_argument("--out", default=None, help="also write the table here (Markdown) and a .csv beside it")
+    p.add_argument("--plot", default=None, help="also plot both gaps against the mesh to this PNG")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("bench", help="benchmark the DDP engines (thesis gamma, evaluations/s, memory, scaling)")

@@ -94,3 +94,24 @@ def compare_markdown(df: pd.DataFrame, command: str) -> str:
                  f"{r['fmu_violation_s']} | {r['fold_s']} | {r['starts_ddp_fmu']} | {r['fallback_steps']} | "
                  f"{f(r['solve_s'], '.1f')} | {f(r['solve_ratio'], '.2f')} |")
     return "\n".join(L) + "\n"
+
+
+def compare_plot(df: pd.DataFrame, path: str | Path) -> None:
+    """Both headline gaps against the SOC mesh, one line per (cycle, variant); the 5% band."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+    for (cyc, var), g in df.groupby(["cycle", "variant"], sort=False):
+        g = g.sort_values("soc_points")
+        for a, col in zip(ax, ("depletion_gap", "cc_fuel_gap")):
+            a.plot(g["soc_points"], 100 * g[col], "-o", label=f"{var}" + ("" if cyc == "udds" else f" ({cyc})"))
+    for a, t in zip(ax, ("SOC depletion from 0.8", "charge-corrected fuel from 0.3")):
+        a.axhspan(-5, 5, color="g", alpha=0.12, label="within 5%")
+        a.axhline(0, color="k", lw=0.8)
+        a.set(xlabel="SOC mesh points", ylabel="DDP prediction vs FMU (%)", title=t)
+        a.grid(True, alpha=0.3)
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -13,6 +13,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
@@ -183,7 +184,8 @@ def gaps(df: pd.DataFrame) -> pd.DataFrame:
             "depletion_gap": hi["ddp_soc_depletion"] / hi["fmu_soc_depletion"] - 1,
             "ddp_cc_fuel_gal": lo["ddp_cc_fuel_gal"], "fmu_cc_fuel_gal": lo["fmu_cc_fuel_gal"],
             "cc_fuel_gap": lo["ddp_cc_fuel_gal"] / lo["fmu_cc_fuel_gal"] - 1,
-            "ddp_mpg": lo["ddp_mpg"], "fmu_mpg": lo["fmu_mpg"], "mpg_ratio": lo["ddp_mpg"] / lo["fmu_mpg"],
+            "ddp_mpg": lo["ddp_mpg"], "fmu_mpg": lo["fmu_mpg"],
+            "mpg_ratio": lo["ddp_mpg"] / lo["fmu_mpg"] if np.isfinite(lo["fmu_mpg"]) else float("nan"),
             "ddp_feasible": bool(hi["ddp_feasible"] and lo["ddp_feasible"]),
         })
         if not lo["ddp_feasible"]:       # no feasible path (A.1, B.1): no prediction to compare
