@@ -14,7 +14,7 @@ from ddp import Grid, Stage, buffered_linspace
 from .cycles import DriveCycle
 from .params import Params
 from .powertrain import ON2ON, ModelOptions, ddp_four_variable_step, ddp_mechanical_step
-from .problem import INFEASIBLE_COST, LBFT, MeshSpec, _make_inner_row, inner_numpy, pack_tables, soc_mesh
+from .problem import INFEASIBLE_COST, LBFT, MeshSpec, _make_inner_kernels, inner_numpy, pack_tables, soc_mesh
 
 T_MG1_MESH = 65.0   # N*m, A.2's trq_mg1_mesh = +-65
 
@@ -50,7 +50,7 @@ class AlwaysOnProblem:
 
     @property
     def inner_numba(self):
-        return _make_inner_row()
+        return _make_inner_kernels()[0]
 
     def mechanical(self, k: int):
         v, a = self.cycle.speed[k], self._accel[k]

@@ -3,7 +3,7 @@
 Outer state: engine speed (node 0 = off). Inner state: SOC. Input 0 = engine off; input
 ``j = 1..n_T`` = engine on at ``T_e = trq_vec[j-1]``. The mechanical part of a step depends on
 ``(omega_ce, input, k)`` only (:func:`powertrain.ddp_mechanical_step`); the pack update runs per
-SOC node (:func:`inner_numpy` and its numba twin from :func:`_make_inner_row`).
+SOC node (:func:`inner_numpy` and its numba twin from :func:`_make_inner_kernels`).
 """
 from __future__ import annotations
 
@@ -88,25 +88,8 @@ def pack_tables(params: Params, soc_grid: Grid, dt: float) -> np.ndarray:
     return np.column_stack([voc, rdis, rch, np.full(n, dt / b.Q_pack), np.full(n, b.SOC_min), np.full(n, b.SOC_max)])
 
 
-def inner_numpy(aux, soc, tab):
-    """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``inner_row``)."""
-    P = aux[..., 0]
-    drop = aux[..., 1]
-    voc, rdis, rch, dtq, lo, hi = (tab[..., i] for i in range(6))
-    r = np.where(P > 0, rdis, rch)
-    disc = voc * voc - 4.0 * r * P
-    deliv = disc >= 0
-    with np.errstate(invalid="ignore"):
-        cur = pack_current(voc, r, np.where(deliv, P, 0.0))
-    nxt = np.where(deliv, soc - cur * dtq, soc)
-    nxt = np.where(drop > 0, np.minimum(nxt, soc - drop), nxt)
-    ok = deliv & (soc >= lo) & (soc <= hi) & (nxt >= lo) & (nxt <= hi)
-    return nxt, ok
-
-
-def inner_numpy_level(aux, soc, tab):
-    """SOC_next, deliverability and the SOC-limit violation ``g`` (<= 0: inside) for the
-    level-set rule of :mod:`ddp.interp` (same arithmetic as the numba ``inner_level``)."""
+def _pack_next(aux, soc, tab):
+    """SOC_next and deliverability over arrays, and the SOC limits (columns as above)."""
     P = aux[..., 0]
     drop = aux[..., 1]
     voc, rdis, rch, dtq, lo, hi = (tab[..., i] for i in range(6))
@@ -116,66 +99,64 @@ def inner_numpy_level(aux, soc, tab):
         cur = pack_current(voc, r, np.where(deliv, P, 0.0))
     nxt = np.where(deliv, soc - cur * dtq, soc)
     nxt = np.where(drop > 0, np.minimum(nxt, soc - drop), nxt)
-    g = np.maximum(np.maximum(lo - soc, soc - hi), np.maximum(lo - nxt, nxt - hi))
-    return nxt, deliv, g
+    return nxt, deliv, lo, hi
 
 
-@lru_cache(maxsize=1)
-def _make_inner_level():
+def inner_numpy(aux, soc, tab):
+    """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``inner_row``)."""
+    nxt, deliv, lo, hi = _pack_next(aux, soc, tab)
+    return nxt, deliv & (soc >= lo) & (soc <= hi) & (nxt >= lo) & (nxt <= hi)
+
+
+def inner_numpy_level(aux, soc, tab):
+    """SOC_next, deliverability and the SOC-limit violation ``g`` (<= 0: inside) for the
+    level-set rule of :mod:`ddp.interp` (same arithmetic as the numba ``inner_level``)."""
+    nxt, deliv, lo, hi = _pack_next(aux, soc, tab)
+    return nxt, deliv, np.maximum(np.maximum(lo - soc, soc - hi), np.maximum(lo - nxt, nxt - hi))
+
+
+@lru_cache(maxsize=1)  # compile once per process; every problem shares them
+def _make_inner_kernels():
+    """The numba twins of :func:`inner_numpy` (``inner_row``) and :func:`inner_numpy_level`
+    (``inner_level``), one SOC row per call, sharing the per-node pack step."""
     import numba
     current = numba.njit(inline="always")(pack_current)
 
-    @numba.njit(error_model="numpy")
-    def inner_level(aux_u, soc, tab_t, out_next, out_ok, out_g):
-        P = aux_u[0]
-        drop = aux_u[1]
-        voc = tab_t[0]
-        r = tab_t[1] if P > 0 else tab_t[2]
-        dtq = tab_t[3, 0]
-        lo = tab_t[4, 0]
-        hi = tab_t[5, 0]
-        for i in range(soc.shape[0]):
-            s = soc[i]
-            v = voc[i]
-            rr = r[i]
-            deliv = v * v - 4.0 * rr * P >= 0
-            nxt = s - current(v, rr, P) * dtq if deliv else s
-            if drop > 0 and s - drop < nxt:
-                nxt = s - drop
-            out_next[i] = nxt
-            out_ok[i] = deliv
-            out_g[i] = max(max(lo - s, s - hi), max(lo - nxt, nxt - hi))
-
-    return inner_level
-
-
-@lru_cache(maxsize=1)  # compile once per process; every problem shares it
-def _make_inner_row():
-    import numba
-    current = numba.njit(inline="always")(pack_current)
+    @numba.njit(inline="always")
+    def soc_next(s, v, rr, P, drop, dtq):
+        deliv = v * v - 4.0 * rr * P >= 0
+        nxt = s - current(v, rr, P) * dtq if deliv else s
+        if drop > 0 and s - drop < nxt:
+            nxt = s - drop
+        return nxt, deliv
 
     @numba.njit(error_model="numpy")
     def inner_row(aux_u, soc, tab_t, out_next, out_ok):
         # tab_t is inner_tables() transposed: one contiguous row per column (vectorises)
-        P = aux_u[0]
-        drop = aux_u[1]
+        P, drop = aux_u[0], aux_u[1]
         voc = tab_t[0]
         r = tab_t[1] if P > 0 else tab_t[2]
-        dtq = tab_t[3, 0]
-        lo = tab_t[4, 0]
-        hi = tab_t[5, 0]
+        dtq, lo, hi = tab_t[3, 0], tab_t[4, 0], tab_t[5, 0]
         for i in range(soc.shape[0]):
             s = soc[i]
-            v = voc[i]
-            rr = r[i]
-            deliv = v * v - 4.0 * rr * P >= 0
-            nxt = s - current(v, rr, P) * dtq if deliv else s
-            if drop > 0 and s - drop < nxt:
-                nxt = s - drop
+            nxt, deliv = soc_next(s, voc[i], r[i], P, drop, dtq)
             out_next[i] = nxt
             out_ok[i] = deliv and s >= lo and s <= hi and nxt >= lo and nxt <= hi
 
-    return inner_row
+    @numba.njit(error_model="numpy")
+    def inner_level(aux_u, soc, tab_t, out_next, out_ok, out_g):
+        P, drop = aux_u[0], aux_u[1]
+        voc = tab_t[0]
+        r = tab_t[1] if P > 0 else tab_t[2]
+        dtq, lo, hi = tab_t[3, 0], tab_t[4, 0], tab_t[5, 0]
+        for i in range(soc.shape[0]):
+            s = soc[i]
+            nxt, deliv = soc_next(s, voc[i], r[i], P, drop, dtq)
+            out_next[i] = nxt
+            out_ok[i] = deliv
+            out_g[i] = max(max(lo - s, s - hi), max(lo - nxt, nxt - hi))
+
+    return inner_row, inner_level
 
 
 INTERPOLATIONS = ("nearest", "soc", "soc+omega")
@@ -245,11 +226,11 @@ class PHEVProblem:
 
     @cached_property
     def inner_numba(self):
-        return _make_inner_row()
+        return _make_inner_kernels()[0]
 
     @cached_property
     def inner_numba_level(self):
-        return _make_inner_level()
+        return _make_inner_kernels()[1]
 
     def terminal_level(self) -> np.ndarray:
         """Level at the last sample (:mod:`ddp.interp`): the SOC-limit violation of each node."""

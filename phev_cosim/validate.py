@@ -67,14 +67,11 @@ def load_vehicle(cfg: ValidationConfig):
 
 def _problem(cfg: ValidationConfig, n_s: int):
     from .cycles import load_cycle
-    from .powertrain import ModelOptions
     from .problem import MeshSpec, PHEVProblem
+    from .variants import THESIS_SWITCHES, model_options
+    opts, interp = model_options({k: getattr(cfg, k) for k in THESIS_SWITCHES})
     return PHEVProblem(load_vehicle(cfg), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
-                       MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T),
-                       ModelOptions.thesis(lookup=cfg.lookup, forced_start_soc_drop=cfg.forced_start_soc_drop,
-                                           standstill_ke_rule=cfg.standstill_ke_rule,
-                                           mid_step_speed=cfg.mid_step_speed),
-                       interpolation=cfg.interpolation)
+                       MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T), opts, interpolation=interp)
 
 
 def cache_key(problem) -> str:
