@@ -40,6 +40,7 @@ class PhevPowertrain(Fmi2Slave):
         self.a = 0.0
         self.engine_on = False
         self.T_e_cmd = 0.0
+        self.omega_ce_cmd = 0.0
         # parameters
         self.soc0 = 0.8
         self.engine_on0 = False
@@ -48,6 +49,8 @@ class PhevPowertrain(Fmi2Slave):
         self.integrator = DEFAULT_INTEGRATOR
         self.start_duration = 1.0
         self.stop_duration = 1.0
+        self.speed_control = "drift"
+        self.trace_miss = False
         self._t0 = 0.0
         self._phase = "instantiated"        # -> "initialization" -> "stepping" -> "terminated"
         self._fixed: set[int] = set()
@@ -69,7 +72,6 @@ class PhevPowertrain(Fmi2Slave):
                                       description="internal integrator: heun (second order, default) or euler"))
         self.register_variable(Boolean("engine_on0", causality=P, variability=fix,
                                        description="engine running at the start"))
-        self._fixed = {vr for vr, v in self.vars.items() if v.variability == Fmi2Variability.fixed}
         out = {
             "omega_mg1": ("omega_s1", "M/G1 (sun) speed [rad/s]"),
             "omega_mg2": ("omega_r2", "M/G2 (ring) speed [rad/s]"),
@@ -107,6 +109,23 @@ class PhevPowertrain(Fmi2Slave):
             self.register_variable(R(f"viol_time_{c}", causality=O, initial=Fmi2Initial.exact,
                                      description=f"time with constraint '{c}' violated [s]",
                                      getter=(lambda c=c: float(st().violation_time[c]))))
+        # added after the first release's variables, so that their value references stay
+        self.register_variable(R("omega_ce_cmd", causality=C,
+                                 description="engine speed to reach at the end of the step, used when "
+                                             "speed_control = command [rad/s]"))
+        self.register_variable(String("speed_control", causality=P, variability=fix,
+                                      description="running engine's speed: drift (from the power balance, the "
+                                                  "default) or command (M/G1 follows omega_ce_cmd)"))
+        self.register_variable(Boolean("trace_miss", causality=P, variability=fix,
+                                       description="M/G2 saturates at its drive limits and the shortfall is a "
+                                                   "trace miss (default false: counted as a violation)"))
+        self.register_variable(R("trace_miss_time", causality=O, initial=Fmi2Initial.exact,
+                                 description="time with a wheel-torque shortfall so far [s]",
+                                 getter=lambda: float(st().trace_miss_s)))
+        self.register_variable(R("trace_miss_energy", causality=O, initial=Fmi2Initial.exact,
+                                 description="wheel energy not delivered so far [J]",
+                                 getter=lambda: float(st().trace_miss_J)))
+        self._fixed = {vr for vr, v in self.vars.items() if v.variability == Fmi2Variability.fixed}
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
@@ -127,7 +146,8 @@ class PhevPowertrain(Fmi2Slave):
     def _init_sim(self) -> None:
         self._sim = PowertrainSimulator(self._params, h=self.h, start_duration=self.start_duration,
                                         stop_duration=self.stop_duration, log=self._log_violation,
-                                        integrator=str(self.integrator))
+                                        integrator=str(self.integrator), speed_control=str(self.speed_control),
+                                        trace_miss=bool(self.trace_miss))
         self._sim.reset(self.soc0, bool(self.engine_on0), self.omega_ce0, self._t0)
 
     def _refuse(self, what: str) -> None:
@@ -220,7 +240,8 @@ class PhevPowertrain(Fmi2Slave):
                          f"maximum {MAX_STEP:g} s (split a longer step into several)")
             return False
         try:
-            self._sim.do_step(float(step_size), float(self.v), float(self.a), bool(self.engine_on), float(self.T_e_cmd))
+            self._sim.do_step(float(step_size), float(self.v), float(self.a), bool(self.engine_on), float(self.T_e_cmd),
+                              float(self.omega_ce_cmd))
         except StepError as e:
             self._refuse(f"doStep at t = {current_time:g} s refused: {e}")
             return False

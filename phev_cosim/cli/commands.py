@@ -52,14 +52,13 @@ def cmd_solve(a) -> int:
 
     from ..dp.forward import forward_pass, no_path_reasons
     from ..dp.policy import forward_interpolated
-    from ..dp.problem import MeshSpec, PHEVProblem
+    from ..dp.problem import MeshSpec
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
     if len(a.variant) != 1:
         raise InputError(f"--variant {','.join(a.variant)}: solve takes one variant")
     v = opt.variants_of(a)[0]
-    prob = PHEVProblem(params, cycle, MeshSpec(n_w=a.omega_points, n_s=a.soc_points, n_T=a.torque_points),
-                       v.options(), interpolation=v.interpolation)
+    prob = v.problem(params, cycle, MeshSpec(n_w=a.omega_points, n_s=a.soc_points, n_T=a.torque_points))
     out = Path(a.out) if a.out else Path("build") / f"solution_{cycle.name}_{v.name}_{a.soc_points}.npz"
     sol = solve(prob, engine=a.engine, memory_budget=a.memory_budget, store_all_c2g=a.store_all_c2g or prob.level_set,
                 progress=not a.no_progress)

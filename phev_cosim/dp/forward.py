@@ -9,8 +9,8 @@ import pandas as pd
 
 from ddp import Solution, rollout
 
-from ..model.powertrain import CASE_NAMES, OFF2ON, ddp_mechanical_step
-from .problem import NO_SOLUTION, PHEVProblem
+from ..model.powertrain import CASE_NAMES, OFF2OFF, OFF2ON
+from .problem import NO_SOLUTION, TRACE_MISS_COST, PHEVProblem
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,8 @@ class Prediction:
     wasted_steps: int
     infeasible_steps: int
     moved_steps: int = 0
+    trace_miss_s: float = 0.0       # steps (s) with a wheel-torque shortfall, and its wheel energy
+    trace_miss_kJ: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -58,8 +60,7 @@ def forward_pass(problem: PHEVProblem, sol: Solution, soc0: float,
     k = np.arange(N)
     case = problem.input_case[r.i1[:-1], r.u]
     T_e = problem.input_torque[r.i1[:-1], r.u]
-    m = ddp_mechanical_step(problem.params, case, w[:-1], T_e, problem.cycle.speed[:N],
-                            problem.cycle.accel[:N], problem.dt, problem.options)
+    m = problem.evaluate_inputs(k, r.i1[:-1], r.u)
     sig = m.signals
     d = problem.d_soc
     delta_raw = r.x2_next_raw - s[:-1]
@@ -68,20 +69,28 @@ def forward_pass(problem: PHEVProblem, sol: Solution, soc0: float,
         "t_s": k * problem.dt, "v_mps": problem.cycle.speed[:N], "a_mps2": problem.cycle.accel[:N],
         "omega_ce": w[:-1], "soc": s[:-1], "input": r.u, "case": [CASE_NAMES[c] for c in case],
         "T_e": T_e, "omega_s1": sig["omega_s1"], "T_mg1": sig["T_mg1"], "omega_r2": sig["omega_r2"],
-        "T_mg2": sig["T_mg2"], "T_fb": sig["T_fb"], "P_batt": m.P_batt, "fuel_g": m.fuel_g,
+        "T_mg2": sig["T_mg2"], "T_fb": sig["T_fb"], "P_miss": sig["P_miss"], "P_batt": m.P_batt, "fuel_g": m.fuel_g,
         "cost_gal": r.cost, "feasible": r.feasible, "soc_next_model": r.x2_next_raw,
         "soc_next": s[1:], "omega_ce_next": w[1:],
         "free_step": same & (delta_raw < -0.1 * d), "wasted_step": same & (delta_raw > 0.1 * d),
     })
-    fuel = float(r.cost.sum())
+    # the booked cost without the trace-miss charge (which is not fuel; it is reported apart)
+    fuel = float(r.cost.sum()) - TRACE_MISS_COST * float(np.sum(m.miss_J))
     miles = problem.cycle.distance_mi
     summary = Prediction(
         soc0=float(s[0]), omega0=float(w[0]), soc_final=float(s[-1]), soc_depletion=float(s[0] - s[-1]),
         fuel_gal=fuel, fuel_g=fuel / problem.params.grams_to_gallons, distance_mi=miles,
         mpg=miles / fuel if fuel > 0 else float("inf"), feasible=bool(fuel <= NO_SOLUTION),
         engine_starts=int(np.sum(case == OFF2ON)), free_steps=int(df["free_step"].sum()),
-        wasted_steps=int(df["wasted_step"].sum()), infeasible_steps=int((~r.feasible).sum()))
+        wasted_steps=int(df["wasted_step"].sum()), infeasible_steps=int((~r.feasible).sum()),
+        **trace_miss_totals(df, problem.dt))
     return df, summary
+
+
+def trace_miss_totals(df: pd.DataFrame, dt: float) -> dict:
+    """Trace-miss time (s) and wheel energy (kJ) of a forward pass (its ``P_miss`` column, W)."""
+    p = df["P_miss"].to_numpy() if "P_miss" in df else np.zeros(0)
+    return {"trace_miss_s": float(np.count_nonzero(p > 0) * dt), "trace_miss_kJ": float(p.sum() * dt / 1e3)}
 
 
 def _runs(times: np.ndarray) -> str:
@@ -112,8 +121,9 @@ def no_path_reasons(problem: PHEVProblem, df: pd.DataFrame) -> list[str]:
         return []
     k = np.rint(bad["t_s"].to_numpy() / problem.dt).astype(int)
     case = np.array([names.index(c) for c in bad["case"]])
-    m = ddp_mechanical_step(problem.params, case, bad["omega_ce"].to_numpy(), bad["T_e"].to_numpy(),
-                            problem.cycle.speed[k], problem.cycle.accel[k], problem.dt, problem.options)
+    i_w = np.where(case == OFF2OFF, 0, np.maximum(problem.outer_grid.snap(bad["omega_ce"].to_numpy()), 1))
+    i_w = np.where(case == OFF2ON, 0, i_w)
+    m = problem.evaluate_inputs(k, i_w, bad["input"].to_numpy().astype(int))
     b = problem.params.battery
     t = bad["t_s"].to_numpy()
     lines = []

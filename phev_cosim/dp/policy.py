@@ -19,7 +19,7 @@ from ddp.interp import inner_weights, lookup
 
 from ..model.battery import pack_maps
 from ..model.powertrain import CASE_NAMES, OFF2ON, ON2ON
-from .forward import Prediction
+from .forward import Prediction, trace_miss_totals
 from .problem import NO_SOLUTION, PHEVProblem, inner_numpy_level
 
 
@@ -28,6 +28,7 @@ class Choice:
     """The chosen input at one state and step, with what the DDP books for it."""
 
     u: int
+    node: int               # the engine-speed node whose input table ``u`` indexes
     feasible: bool          # interpolated level <= 0 (a feasible continuation exists)
     level: float
     cost_gal: float         # the step's fuel (gal)
@@ -41,7 +42,7 @@ class Choice:
 
 
 #: the signals a prediction step reports beside the input
-SIGNALS = ("omega_s1", "T_mg1", "omega_r2", "T_mg2", "T_fb")
+SIGNALS = ("omega_s1", "T_mg1", "omega_r2", "T_mg2", "T_fb", "P_miss")
 
 
 def best_choice(L: np.ndarray, J: np.ndarray) -> int:
@@ -75,10 +76,14 @@ class InterpolatedPolicy:
     def choose(self, k: int, omega: float, soc: float, on: bool) -> Choice:
         """Best input at step ``k`` from the state (engine ``on`` at ``omega``, ``soc``)."""
         pr = self.problem
-        if on and pr.interpolation == "soc":
-            # engine speed is meshed by nearest node in this mode: evaluate where the DDP did
-            omega = float(pr.outer_grid.values[max(1, int(pr.outer_grid.snap(omega)))])
-        row = 1 if on else 0                     # any running node has the same input meanings
+        row = 0
+        if on:
+            row = max(1, int(pr.outer_grid.snap(omega)))
+            if pr.interpolation == "soc":
+                # engine speed is meshed by nearest node in this mode: evaluate where the DDP did
+                omega = float(pr.outer_grid.values[row])
+            if not pr.speed_steps:
+                row = 1                          # any running node has the same input meanings
         case, T_e, valid = pr.input_case[row], pr.input_torque[row], pr.input_valid[row]
         m = pr.mechanical_row(k, omega, on, signals=SIGNALS)
         drop = np.where(m["start"] & pr.options.forced_start_soc_drop, pr.d_soc, 0.0)
@@ -91,14 +96,14 @@ class InterpolatedPolicy:
         cost = m["fuel_g"] * pr.params.grams_to_gallons
         hard = ~(valid & m["hard_feasible"] & ok)
         Lc = np.where(hard, np.inf, np.maximum(np.maximum(g, m["speed_margin"]), L))
-        Jc = np.where(hard, np.inf, cost + J)
+        Jc = np.where(hard, np.inf, pr.step_cost(m["fuel_g"], m["miss_J"]) + J)
         u = best_choice(Lc, Jc)
         bl = Lc[u]
         sig = {key: float(m[key][u]) for key in SIGNALS}
         w_next = float(m["omega_ce_next"][u])
         if pr.interpolation == "soc" and w_next > 0:
             w_next = float(pr.outer_grid.values[max(1, int(pr.outer_grid.snap(w_next)))])
-        return Choice(u=u, feasible=bool(bl <= 0), level=float(bl), cost_gal=float(cost[u]),
+        return Choice(u=u, node=row, feasible=bool(bl <= 0), level=float(bl), cost_gal=float(cost[u]),
                       soc_next=float(x2n[u]), omega_next=w_next, case=int(case[u]),
                       T_e=float(T_e[u]), P_batt=float(m["P_batt"][u]), fuel_g=float(m["fuel_g"][u]), signals=sig)
 
@@ -170,5 +175,6 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
         soc0=float(soc0), omega0=float(df["omega_ce"].iloc[0]), soc_final=s, soc_depletion=float(soc0) - s,
         fuel_gal=fuel, fuel_g=fuel_g, distance_mi=miles, mpg=miles / fuel if fuel > 0 else float("inf"),
         feasible=bool(fuel <= NO_SOLUTION), engine_starts=int((df["case"] == "OFF2ON").sum()),
-        free_steps=0, wasted_steps=0, infeasible_steps=infeasible, moved_steps=moved)
+        free_steps=0, wasted_steps=0, infeasible_steps=infeasible, moved_steps=moved,
+        **trace_miss_totals(df, problem.dt))
     return df, summary

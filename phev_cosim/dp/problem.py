@@ -8,7 +8,7 @@ SOC node (:func:`inner_numpy` and its numba twin in :mod:`phev_cosim.dp.pack_ker
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -20,7 +20,7 @@ from ..errors import InputError
 from ..model.battery import pack_current, pack_maps
 from ..model.cycles import DriveCycle
 from ..model.params import Params
-from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, ModelOptions, ddp_mechanical_step
+from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
 from .variants import INTERPOLATIONS, THESIS
 
 LBFT = 1.356            # N*m per lb-ft (A.2)
@@ -29,6 +29,10 @@ NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B
 CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
 LEVEL_SET_VERSION = 3        # the same for the interpolating DDP only
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
+#: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
+#: 3700 times the fuel that a kJ at the wheels could save, so that the DDP first misses as little
+#: wheel energy as it can and only then minimises fuel
+TRACE_MISS_COST = 1e-4
 
 
 class MeshError(InputError):
@@ -80,14 +84,26 @@ def torque_mesh(m: MeshSpec) -> np.ndarray:
     return np.linspace(0.0, m.T_max_mesh, m.n_T)
 
 
-def input_cases(n_w: int, n_T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per (engine-speed node, input): case, torque index (-1: none), valid (A.1)."""
-    j = np.arange(n_T + 1)[None, :]
+def input_cases(n_w: int, n_T: int, speed_steps: int = 0) -> tuple[np.ndarray, ...]:
+    """Per (engine-speed node, input): case, torque index (-1: none), valid, and the step to the
+    next engine-speed node of a steered ON2ON (0 otherwise).
+
+    Thesis formulation (``speed_steps = 0``, A.1): input 0 = off, ``j = 1..n_T`` = on at torque
+    ``j - 1``. Steered (``speed_steps = D > 0``, formulation §7 "Steered engine speed"): from a
+    running node ``i``, input 0 = stop, input ``1 + t (2D + 1) + (d + D)`` = on at torque ``t``,
+    next node ``i + d`` for ``d = -D..D`` (valid while that node is a running one). From "off"
+    only "stay off" and "start" are evaluated, in both.
+    """
+    n_d = 2 * speed_steps + 1
+    nu = 1 + n_T * n_d
+    j = np.arange(nu)[None, :]
     off = (np.arange(n_w) == 0)[:, None]
     case = np.where(off, np.where(j == 0, OFF2OFF, OFF2ON), np.where(j == 0, ON2OFF, ON2ON))
-    valid = ~off | (j <= 1)    # from off only "stay off" and "start" are evaluated
-    tidx = np.where(off | (j == 0), -1, j - 1)
-    return case, np.broadcast_to(tidx, case.shape), np.broadcast_to(valid, case.shape)
+    dnode = np.where(off | (j == 0), 0, (j - 1) % n_d - speed_steps)
+    nxt = np.arange(n_w)[:, None] + dnode
+    valid = np.where(off, j <= 1, (j == 0) | ((nxt >= 1) & (nxt <= n_w - 1)))
+    tidx = np.where(off | (j == 0), -1, (j - 1) // n_d)
+    return case, np.broadcast_to(tidx, case.shape), valid, np.broadcast_to(dnode, case.shape)
 
 
 # --- the pack part, twice: arrays (numpy engine, rollout) and scalars (numba kernel) ---------
@@ -146,28 +162,53 @@ class PHEVProblem:
     infeasible_cost = INFEASIBLE_COST
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
-                 options: ModelOptions | None = None, interpolation: str = "nearest"):
+                 options: ModelOptions | None = None, interpolation: str = "nearest",
+                 speed_steps: int = 0, trace_miss: bool = False):
         if interpolation not in INTERPOLATIONS:
             raise ValueError(f"interpolation: expected one of {INTERPOLATIONS}, got {interpolation!r}")
+        if not (isinstance(speed_steps, (int, np.integer)) and 0 <= speed_steps <= mesh.n_w - 2):
+            raise InputError(f"speed_steps {speed_steps!r}: expected 0 (the thesis's ON2ON) to {mesh.n_w - 2} "
+                             f"engine-speed nodes per step")
+        if speed_steps and interpolation == "soc+omega":
+            raise InputError("interpolation 'soc+omega' with a steered engine speed: a steered step lands on an "
+                             "engine-speed node, so there is nothing to interpolate in engine speed; use 'soc'")
         self.interpolation = interpolation
         self.params = params
         self.cycle = cycle
         self.mesh = mesh
-        self.options = THESIS.options() if options is None else options
+        self.speed_steps = int(speed_steps)
+        self.trace_miss = bool(trace_miss)
+        opts = THESIS.options() if options is None else options
+        self.options = replace(opts, steer=self.speed_steps > 0, trace_miss=self.trace_miss)
         self.outer_grid = omega_mesh(params, mesh)
         self.inner_grid = soc_mesh(params, mesh)
         self.trq_vec = torque_mesh(mesh)
-        self.n_inputs = mesh.n_T + 1
         self.n_steps = cycle.n_samples - 1
         self.dt = cycle.dt
         self.d_soc = float(self.inner_grid.dx)
-        #: per (engine-speed node, input): the case (OFF2OFF..ON2ON), the engine torque, and
-        #: whether the pair is evaluated at all (A.1: from "off" only inputs 0 and 1)
-        self.input_case, tidx, self.input_valid = input_cases(mesh.n_w, mesh.n_T)
+        #: per (engine-speed node, input): the case (OFF2OFF..ON2ON), the engine torque, whether
+        #: the pair is evaluated at all (A.1: from "off" only inputs 0 and 1), and for a steered
+        #: engine speed the next engine-speed node (-1: none)
+        self.input_case, tidx, self.input_valid, dnode = input_cases(mesh.n_w, mesh.n_T, self.speed_steps)
+        self.n_inputs = self.input_case.shape[1]
         self.input_torque = np.where(tidx >= 0, self.trq_vec[np.maximum(tidx, 0)], 0.0)
+        nodes = np.arange(mesh.n_w)[:, None]
+        self.input_next_node = np.where(self.input_case == ON2ON, nodes + dnode, -1) if self.speed_steps else None
+        self._dnode = np.asarray(dnode[1])
         self._omega = np.broadcast_to(self.outer_grid.values[:, None], self.input_case.shape)
         self._accel = cycle.accel
         self._chunk = None
+
+    def step_cost(self, fuel_g, miss_J):
+        """A step's cost (gal): its fuel, plus the trace-miss charge on wheel energy not delivered."""
+        return fuel_g * self.params.grams_to_gallons + TRACE_MISS_COST * miss_J
+
+    def steer_target(self, i_w, u) -> np.ndarray:
+        """Engine speed a steered ON2ON input ``u`` from node ``i_w`` goes to (rad/s; 0 where the
+        input is not a steered ON2ON)."""
+        vals = self.outer_grid.values
+        nxt = np.clip(np.asarray(i_w) + self._dnode[np.asarray(u)], 0, len(vals) - 1)
+        return np.where(self.input_case[np.asarray(i_w), np.asarray(u)] == ON2ON, vals[nxt], 0.0)
 
     # -- ddp.SeparableProblem --------------------------------------------------------------
     inner_numpy = staticmethod(inner_numpy)
@@ -218,16 +259,28 @@ class PHEVProblem:
         v, a = self.cycle.speed[k], self._accel[k]
         if k.ndim:
             v, a = v[:, None, None], a[:, None, None]
-        return ddp_mechanical_step(self.params, self.input_case, self._omega, self.input_torque, v, a, self.dt, self.options)
+        w_next = self.steer_target(np.arange(len(self.outer_grid))[:, None], np.arange(self.n_inputs)[None, :])
+        return ddp_mechanical_step(self.params, self.input_case, self._omega, self.input_torque, v, a, self.dt,
+                                   self.options, omega_next=w_next)
 
-    _TABLE_FIELDS = ("P_batt", "fuel_g", "omega_ce_next", "speed_margin", "feasible", "hard_feasible", "start")
+    def evaluate_inputs(self, ks, i_w, u) -> MechanicalStep:
+        """The SOC-free step at steps ``ks`` from engine-speed nodes ``i_w`` under inputs ``u``
+        (arrays of one shape): what a forward pass along a path needs."""
+        ks, i_w, u = (np.asarray(x) for x in (ks, i_w, u))
+        return ddp_mechanical_step(self.params, self.input_case[i_w, u], self.outer_grid.values[i_w],
+                                   self.input_torque[i_w, u], self.cycle.speed[ks], self._accel[ks], self.dt,
+                                   self.options, omega_next=self.steer_target(i_w, u))
+
+    _TABLE_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin", "feasible", "hard_feasible",
+                     "start")
 
     def mechanical_blocks(self, v, a, w_on, with_off: bool, signals: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
         """The SOC-free step for speeds ``v`` and accelerations ``a`` (shape ``(T, 1, 1)``) at the
         "off" row (``with_off``) and at running engine speeds ``w_on`` (shape ``(R, 1)``, or None),
         every input of each row: arrays ``(T, rows, n_inputs)``. Each case is evaluated only on the
         block of the input table where it occurs (off: stay off, start; running: stop, on at each
-        torque); pairs that are not evaluated (A.1: from "off" only inputs 0 and 1) hold zeros."""
+        torque); pairs that are not evaluated (A.1: from "off" only inputs 0 and 1) hold zeros.
+        A steered engine goes from the node nearest each ``w_on`` to the input's next node."""
         nu = self.n_inputs
         n_run = 0 if w_on is None else len(w_on)
         shape = (np.shape(v)[0], int(with_off) + n_run, nu)
@@ -237,16 +290,27 @@ class PHEVProblem:
         blocks = []
         if with_off:
             blocks += [(OFF2OFF, slice(0, 1), slice(0, 1), 0.0, 0.0), (OFF2ON, slice(0, 1), slice(1, 2), 0.0, 0.0)]
+        w_next = None
         if n_run:
             blocks += [(ON2OFF, slice(r0, r0 + n_run), slice(0, 1), w_on, 0.0),
-                       (ON2ON, slice(r0, r0 + n_run), slice(1, nu), w_on, self.trq_vec[None, :])]
+                       (ON2ON, slice(r0, r0 + n_run), slice(1, nu), w_on, self.input_torque[1, None, 1:])]
+            if self.speed_steps:
+                i_w = np.maximum(self.outer_grid.snap(np.asarray(w_on, float)), 1)
+                w_next = self.steer_target(i_w, np.arange(1, nu)[None, :])
         for case, rows, cols, w, T_e in blocks:
-            m = ddp_mechanical_step(self.params, case, w, T_e, v, a, self.dt, self.options)
+            m = ddp_mechanical_step(self.params, case, w, T_e, v, a, self.dt, self.options,
+                                    omega_next=w_next if case == ON2ON else None)
             blk = out["P_batt"][:, rows, cols].shape
             for name in self._TABLE_FIELDS:
                 out[name][:, rows, cols] = np.broadcast_to(getattr(m, name), blk)
             for name in signals:
                 out[name][:, rows, cols] = np.broadcast_to(m.signals[name], blk)
+        if self.speed_steps:
+            # a steered step lands exactly on its engine-speed node: the next-speed limits are
+            # met or not, with no boundary between nodes for a level to resolve (and a limit
+            # node met with margin exactly 0 would blend into its neighbours' levels)
+            out["hard_feasible"] = out["feasible"].copy()
+            out["speed_margin"][:] = -1.0
         return out
 
     def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
@@ -277,7 +341,7 @@ class PHEVProblem:
             shape = m["P_batt"].shape
             lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
             self._chunk = (c0, {
-                "cost": m["fuel_g"] * self.params.grams_to_gallons,
+                "cost": self.step_cost(m["fuel_g"], m["miss_J"]),
                 "feasible": (m["hard_feasible"] if lvl else m["feasible"]) & self.input_valid,
                 "level1": m["speed_margin"] if lvl else None,
                 "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(self.input_case, shape)),
@@ -303,6 +367,10 @@ class PHEVProblem:
             "dt": self.dt, "mesh": [self.mesh.n_w, self.mesh.n_s, self.mesh.n_T],
             "options": repr(self.options), "code_version": CODE_VERSION,
         }
+        if self.speed_steps:        # absent for the thesis's formulation, so its cache keys stay
+            meta["speed_steps"] = self.speed_steps
+        if self.trace_miss:
+            meta["trace_miss"] = True
         if self.level_set:          # absent for "nearest", so the thesis's cache keys stay
             meta["interpolation"] = self.interpolation
             meta["level_set_version"] = LEVEL_SET_VERSION

@@ -30,6 +30,12 @@ class Variant:
     mid_step_speed : evaluate a step at ``v + a dt / 2`` (formulation §9, gap cause 3)
     interpolation : cost-to-go at a next state: ``nearest`` node, or level-set linear in ``soc``
         or in ``soc+omega`` (formulation §7)
+    speed_steps : 0 for the thesis's ON2ON (the engine speed drifts with the vehicle); ``D > 0``
+        for a steered engine speed, the next engine-speed node ``D`` nodes up or down at most
+        (formulation §4 and §7, "Steered engine speed")
+    trace_miss : where the powertrain cannot deliver the wheel torque, M/G2 saturates and the
+        shortfall is charged and reported instead of the step being infeasible (formulation §6,
+        "Trace miss")
     description : one line for ``--help`` and reports
     """
 
@@ -39,6 +45,8 @@ class Variant:
     standstill_ke_rule: bool = True
     mid_step_speed: bool = False
     interpolation: str = "nearest"
+    speed_steps: int = 0
+    trace_miss: bool = False
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -53,6 +61,13 @@ class Variant:
         return ModelOptions(lookup=self.lookup, forced_start_soc_drop=self.forced_start_soc_drop,
                             standstill_ke_rule=self.standstill_ke_rule, mid_step_speed=self.mid_step_speed,
                             **model_kw)
+
+    def problem(self, params, cycle, mesh=None, **model_kw):
+        """The :class:`~phev_cosim.dp.problem.PHEVProblem` of this variant on ``cycle``."""
+        from .problem import MeshSpec, PHEVProblem
+        return PHEVProblem(params, cycle, MeshSpec() if mesh is None else mesh, self.options(**model_kw),
+                           interpolation=self.interpolation, speed_steps=self.speed_steps,
+                           trace_miss=self.trace_miss)
 
     def switches(self) -> dict:
         """The switch values, without name and description."""
@@ -79,7 +94,10 @@ class Variant:
                 f"standstill rule {'on' if self.standstill_ke_rule else 'off'}, "
                 f"{'mid-step' if self.mid_step_speed else 'start-of-step'} speeds, cost-to-go "
                 + ("nearest node" if self.interpolation == "nearest"
-                   else f"level-set interpolated in {self.interpolation}"))
+                   else f"level-set interpolated in {self.interpolation}")
+                + (f", engine speed steered by up to {self.speed_steps} nodes per step" if self.speed_steps
+                   else ", engine speed drifting (thesis ON2ON)")
+                + (", trace miss where the powertrain cannot deliver" if self.trace_miss else ""))
 
 
 THESIS = Variant("thesis", description="the thesis's DDP: nearest look-ups and nodes, both DDP-only artefacts, "
@@ -90,11 +108,19 @@ INTERP = Variant("interp", lookup="linear", forced_start_soc_drop=False, standst
                  mid_step_speed=True, interpolation="soc",
                  description="level-set interpolation in SOC, mid-step speed, linear look-ups, no DDP-only artefacts")
 
-#: the variant the documentation recommends for general use (docs/validation.md says why)
-RECOMMENDED = replace(INTERP, name="recommended",
-                      description="the variant recommended for general use: currently interp (" + INTERP.description + ")")
+#: how far a steered engine speed may move per step, in engine-speed nodes (docs/validation.md
+#: says how it was chosen)
+STEER_SPEED_STEPS = 6
+STEER = replace(INTERP, name="steer", speed_steps=STEER_SPEED_STEPS, trace_miss=True,
+                description="interp with a steered engine speed (M/G1 holds or moves it, the next engine-speed node "
+                            f"within {STEER_SPEED_STEPS} of the present one) and trace miss where the powertrain "
+                            "cannot deliver")
 
-VARIANTS: dict[str, Variant] = {v.name: v for v in (THESIS, ENERGY, INTERP, RECOMMENDED)}
+#: the variant the documentation recommends for general use (docs/validation.md says why)
+RECOMMENDED = replace(STEER, name="recommended",
+                      description="the variant recommended for general use: currently steer (" + STEER.description + ")")
+
+VARIANTS: dict[str, Variant] = {v.name: v for v in (THESIS, ENERGY, INTERP, STEER, RECOMMENDED)}
 
 
 def variant(name: str | Variant) -> Variant:

@@ -17,7 +17,7 @@ from ddp import Solution
 from ..dp.forward import forward_pass
 from ..dp.problem import PHEVProblem
 from ..validation.cache import atomic_write_text
-from ..validation.replay import input_command
+from ..validation.replay import fmu_switches, input_command
 from .run import FmuRunner, run_schedule
 from .simulator import DEFAULT_H
 
@@ -30,7 +30,7 @@ def open_loop_inputs(problem: PHEVProblem, sol: Solution, soc0: float) -> tuple[
     if problem.level_set:
         from ..dp.policy import forward_interpolated
         df, s = forward_interpolated(problem, sol, soc0)
-        nodes = [1 if w > 0 else 0 for w in df["omega_ce"]]      # any running node: the same input meanings
+        nodes = [max(1, int(problem.outer_grid.snap(w))) if w > 0 else 0 for w in df["omega_ce"]]
     else:
         df, s = forward_pass(problem, sol, soc0)
         nodes = [int(problem.outer_grid.snap(w)) for w in df["omega_ce"]]
@@ -38,7 +38,9 @@ def open_loop_inputs(problem: PHEVProblem, sol: Solution, soc0: float) -> tuple[
     steps = pd.DataFrame({"time": df["t_s"].to_numpy(), "v": df["v_mps"].to_numpy(),
                           "a": df["a_mps2"].to_numpy(), "engine_on": [c[0] for c in cmds],
                           "T_e_cmd": [c[1] for c in cmds]})
-    start = {"soc0": s.soc0, "engine_on0": s.omega0 > 0, "omega_ce0": s.omega0}
+    if problem.speed_steps:
+        steps["omega_ce_cmd"] = [c[2] for c in cmds]
+    start = {"soc0": s.soc0, "engine_on0": s.omega0 > 0, "omega_ce0": s.omega0, **fmu_switches(problem)}
     return steps, start
 
 
@@ -49,14 +51,17 @@ def write_crosscheck(fmu_path: str | Path, steps: pd.DataFrame, start: dict, out
     out.mkdir(parents=True, exist_ok=True)
     with FmuRunner(fmu_path, {**start, "h": h}) as r:
         ref = run_schedule(r, steps["v"].to_numpy(), steps["a"].to_numpy(), steps["engine_on"].to_numpy(),
-                           steps["T_e_cmd"].to_numpy(), dt)
+                           steps["T_e_cmd"].to_numpy(), dt,
+                           steps["omega_ce_cmd"].to_numpy() if "omega_ce_cmd" in steps else None)
     # inputs: the held value of step k on [t_k, t_k+1]; at each t_k the old and the new value
     rows = []
+    steered = "omega_ce_cmd" in steps
     for k, r_ in enumerate(steps.itertuples(index=False)):
         t0, t1 = k * dt, (k + 1) * dt
-        rows.append((t0, r_.v, r_.a, int(bool(r_.engine_on)), r_.T_e_cmd))
-        rows.append((t1, r_.v + r_.a * dt, r_.a, int(bool(r_.engine_on)), r_.T_e_cmd))
-    inp = pd.DataFrame(rows, columns=["time", "v", "a", "engine_on", "T_e_cmd"])
+        extra = (r_.omega_ce_cmd,) if steered else ()
+        rows.append((t0, r_.v, r_.a, int(bool(r_.engine_on)), r_.T_e_cmd, *extra))
+        rows.append((t1, r_.v + r_.a * dt, r_.a, int(bool(r_.engine_on)), r_.T_e_cmd, *extra))
+    inp = pd.DataFrame(rows, columns=["time", "v", "a", "engine_on", "T_e_cmd"] + (["omega_ce_cmd"] if steered else []))
     files = {"in": out / f"{model}_in.csv", "ref": out / f"{model}_ref.csv", "opt": out / f"{model}_ref.opt"}
     atomic_write_text(files["in"], inp.to_csv(index=False, float_format="%.17g"))
     ref_out = ref.rename(columns={"t_s": "time"})[["time", *REF_OUTPUTS]]
@@ -75,10 +80,11 @@ def simulate_crosscheck(fmu_path: str | Path, folder: str | Path, model: str = "
     start = {}
     for line in (folder / "start_values.txt").read_text().splitlines():
         k, v = (x.strip() for x in line.split(",", 1))
-        start[k] = v == "True" if v in ("True", "False") else float(v)
+        start[k] = v == "True" if v in ("True", "False") else (v.strip("'") if v.startswith("'") else float(v))
     inp = pd.read_csv(folder / f"{model}_in.csv")
-    arr = np.zeros(len(inp), dtype=[("time", float), ("v", float), ("a", float), ("engine_on", bool), ("T_e_cmd", float)])
-    for c in ("time", "v", "a", "T_e_cmd"):
+    reals = [c for c in inp.columns if c != "engine_on"]
+    arr = np.zeros(len(inp), dtype=[(c, bool if c == "engine_on" else float) for c in inp.columns])
+    for c in reals:
         arr[c] = inp[c].to_numpy()
     arr["engine_on"] = inp["engine_on"].to_numpy().astype(bool)
     res = simulate_fmu(str(fmu_path), start_time=float(opt["StartTime"]), stop_time=float(opt["StopTime"]),

@@ -111,10 +111,14 @@ class FmuRunner:
         self.fmu.reset()
         self._init()
 
-    def step(self, dt: float, v: float, a: float, engine_on: bool, T_e_cmd: float) -> bool:
-        """One communication step; returns False when the FMU refused it (discard or error)."""
+    def step(self, dt: float, v: float, a: float, engine_on: bool, T_e_cmd: float,
+             omega_ce_cmd: float | None = None) -> bool:
+        """One communication step; returns False when the FMU refused it (discard or error).
+        ``omega_ce_cmd`` is set only when given (an FMU run with ``speed_control = command``)."""
         for name, val in zip(INPUTS, (v, a, engine_on, T_e_cmd)):
             self._set(name, val)
+        if omega_ce_cmd is not None:
+            self._set("omega_ce_cmd", omega_ce_cmd)
         from fmpy.fmi1 import FMICallException
         try:
             self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=dt)
@@ -166,11 +170,13 @@ class FmuRunner:
 
 
 def run_schedule(runner: FmuRunner, speed: np.ndarray, accel: np.ndarray, engine_on: np.ndarray,
-                 torque: np.ndarray, dt: float = 1.0) -> pd.DataFrame:
-    """Open loop: apply input ``k`` over ``[k dt, (k+1) dt]``; row 0 is the initial state."""
+                 torque: np.ndarray, dt: float = 1.0, omega_cmd: np.ndarray | None = None) -> pd.DataFrame:
+    """Open loop: apply input ``k`` over ``[k dt, (k+1) dt]``; row 0 is the initial state.
+    ``omega_cmd``: the engine-speed commands of an FMU run with ``speed_control = command``."""
     rows = [{"t_s": runner.t, **runner.get()}]
     for k in range(len(engine_on)):
-        if not runner.step(dt, speed[k], accel[k], engine_on[k], torque[k]):
+        if not runner.step(dt, speed[k], accel[k], engine_on[k], torque[k],
+                           None if omega_cmd is None else omega_cmd[k]):
             msgs = "; ".join(m for _, _, m in runner.messages[-3:])
             raise RuntimeError(f"the FMU refused the step at t = {runner.t:g} s: {msgs}")
         rows.append({"t_s": runner.t, **runner.get()})

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -38,6 +38,8 @@ class SimState:
     e_batt_J: float = 0.0            # integral of P_batt (terminal)
     e_chem_J: float = 0.0            # integral of V_oc * I (chemical energy drawn)
     e_ohmic_J: float = 0.0           # integral of R * I^2
+    trace_miss_s: float = 0.0        # time with a wheel-torque shortfall (trace miss)
+    trace_miss_J: float = 0.0        # wheel energy not delivered
     violation_time: dict = field(default_factory=lambda: {c: 0.0 for c in CONSTRAINTS})
     violated_now: dict = field(default_factory=lambda: {c: False for c in CONSTRAINTS})
     feasible: bool = True            # no violation during the last communication step
@@ -45,16 +47,19 @@ class SimState:
 
 def _rates_of(r: dict) -> tuple[float, ...]:
     """The integrated rates of one evaluation: SOC, engine speed, fuel, chemical, ohmic and
-    terminal pack power."""
+    terminal pack power, and the wheel power not delivered."""
     cur = r["current"]
     return (r["soc_dot"], r["omega_ce_dot"], r["fuel_rate"], r["voc"] * cur, r["r_batt"] * cur ** 2,
-            r["P_batt_delivered"])
+            r["P_batt_delivered"], r["P_miss"])
 
 
 INTEGRATORS = ("heun", "euler")
 #: the FMU's defaults: Heun at 0.1 s is 50x more accurate in SOC than Euler at 0.01 s (docs/fmu.md)
 DEFAULT_INTEGRATOR = "heun"
 DEFAULT_H = 0.1
+#: how a running engine's speed is set: by the power balance (the thesis's ON2ON, the default) or
+#: by a command that M/G1 follows (formulation §4, "Steered engine speed")
+SPEED_CONTROLS = ("drift", "command")
 
 
 class StepError(ValueError):
@@ -75,15 +80,24 @@ class PowertrainSimulator:
     integrator : ``"heun"`` (explicit trapezoid, second order; the default) or ``"euler"``
         (first order; the FMU's integrator before, kept for comparison): docs/fmu.md tabulates
         both against ``h``
+    speed_control : ``"drift"`` (the default: a running engine's speed follows from the power
+        balance) or ``"command"`` (M/G1 takes the torque that brings the engine to the commanded
+        speed at the end of the communication step, at a constant rate)
+    trace_miss : False (the default): a wheel-torque demand above M/G2's drive limits is applied
+        and counted as a violation; True: M/G2 saturates at its limits and the shortfall is
+        counted as trace-miss time and energy
     """
 
     def __init__(self, params: Params, h: float = DEFAULT_H, start_duration: float = 1.0, stop_duration: float = 1.0,
                  options: ModelOptions | None = None, log: Callable[[str], None] | None = None,
-                 integrator: str = DEFAULT_INTEGRATOR):
+                 integrator: str = DEFAULT_INTEGRATOR, speed_control: str = "drift", trace_miss: bool = False):
         self.params = params
         self.h, self.t_start, self.t_stop = h, start_duration, stop_duration
         self.integrator = integrator
-        self.options = ModelOptions.fmu() if options is None else options
+        self.speed_control, self.trace_miss = speed_control, bool(trace_miss)
+        base = ModelOptions.fmu() if options is None else options
+        self.options = replace(base, steer=speed_control == "command", trace_miss=self.trace_miss)
+        self._wdot_cmd = 0.0
         self.log = log or (lambda msg: None)
         self.state = SimState()
         self.outputs: dict[str, float] = {}
@@ -95,6 +109,9 @@ class PowertrainSimulator:
                 raise StepError(f"parameter {name} = {val!r}: expected a number in [{lo:g}, {hi:g}]")
         if self.integrator not in INTEGRATORS:
             raise StepError(f"parameter integrator = {self.integrator!r}: expected one of {', '.join(INTEGRATORS)}")
+        if self.speed_control not in SPEED_CONTROLS:
+            raise StepError(f"parameter speed_control = {self.speed_control!r}: expected one of "
+                            f"{', '.join(SPEED_CONTROLS)}")
         if engine_on and not (math.isfinite(omega0) and omega0 > 0):
             raise StepError(f"parameter omega_ce0 = {omega0!r}: an engine that starts on needs a positive speed")
         self.state = SimState(t=t0, soc=float(soc0), omega_ce=float(omega0) if engine_on else 0.0,
@@ -111,12 +128,15 @@ class PowertrainSimulator:
         def plain(v):
             return bool(v) if isinstance(v, (bool, np.bool_)) else float(v)
         return {"h": self.h, "start_duration": self.t_start, "stop_duration": self.t_stop,
-                "integrator": self.integrator, "state": asdict(self.state),
+                "integrator": self.integrator, "speed_control": self.speed_control,
+                "trace_miss": self.trace_miss, "state": asdict(self.state),
                 "outputs": {k: plain(v) for k, v in self.outputs.items()}}
 
     def load_dict(self, d: dict) -> None:
         self.h, self.t_start, self.t_stop = d["h"], d["start_duration"], d["stop_duration"]
         self.integrator = d["integrator"]
+        self.speed_control, self.trace_miss = d.get("speed_control", "drift"), bool(d.get("trace_miss", False))
+        self.options = replace(self.options, steer=self.speed_control == "command", trace_miss=self.trace_miss)
         st = dict(d["state"])
         self.state = SimState(**{**st, "violation_time": dict(st["violation_time"]),
                                  "violated_now": dict(st["violated_now"])})
@@ -131,6 +151,8 @@ class PowertrainSimulator:
             wdot, scale = e.omega_rev / self.t_start, 1.0 / self.t_start
         elif s.mode == MODE_STOPPING:
             wdot, scale = -s.omega_stop0 / self.t_stop, 1.0 / self.t_stop
+        elif s.mode == MODE_ON and self.options.steer:
+            wdot = self._wdot_cmd
         out = evaluate(self.params, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
                        self.options, wdot, scale)
         return out
@@ -145,13 +167,18 @@ class PowertrainSimulator:
         return r
 
     # -- a communication step --------------------------------------------------------------
-    def do_step(self, dt: float, v: float, a: float, engine_cmd: bool, T_cmd: float) -> bool:
+    def do_step(self, dt: float, v: float, a: float, engine_cmd: bool, T_cmd: float, omega_cmd: float = 0.0) -> bool:
         """Advance by ``dt`` with speed ``v + a (t - t_c)``; returns the ``feasible`` flag.
+
+        ``omega_cmd`` is the engine speed to reach at the end of the step (``speed_control =
+        "command"`` only): a running engine goes there at a constant rate, from the point where
+        it is running (after a start that ends inside the step).
 
         Raises :class:`StepError` for unusable inputs (NaN, infinite, negative speed or step) and
         when the state stops being finite (the engine ran away on the fold).
         """
-        for name, val in (("step size", dt), ("vehicle speed", v), ("acceleration", a), ("engine torque", T_cmd)):
+        for name, val in (("step size", dt), ("vehicle speed", v), ("acceleration", a), ("engine torque", T_cmd),
+                          ("engine speed command", omega_cmd)):
             if not isinstance(val, (int, float)) or not math.isfinite(val):
                 raise StepError(f"{name} = {val!r} at t = {self.state.t:g} s: expected a finite number")
         if dt < 0:
@@ -161,7 +188,7 @@ class PowertrainSimulator:
                             f"expected >= 0")
         s = self.state
         t_c = s.t
-        feasible = True
+        feasible, steered = True, False
         done = 0.0
         while dt - done > _EPS * max(1.0, dt):
             self._switch_mode(engine_cmd)
@@ -170,7 +197,14 @@ class PowertrainSimulator:
             if left is not None and left < seg:
                 seg = max(left, 0.0)
             vt = v + a * done
+            steered = s.mode == MODE_ON and self.options.steer
+            if steered:
+                # constant rate to the command over what is left of the step; held for the
+                # whole segment (Heun's second evaluation too): the speed path is a straight line
+                self._wdot_cmd = (omega_cmd - s.omega_ce) / (dt - done)
             r = self._signals(vt, a, T_cmd)
+            if r["T_miss"] > 0:
+                s.trace_miss_s += seg
             feasible &= self._count(r, seg, t_c + done)
             if seg > 0:
                 rates = _rates_of(r)
@@ -192,6 +226,7 @@ class PowertrainSimulator:
                 s.e_chem_J += rates[3] * seg
                 s.e_ohmic_J += rates[4] * seg
                 s.e_batt_J += rates[5] * seg
+                s.trace_miss_J += rates[6] * seg
                 if s.mode in (MODE_STARTING, MODE_STOPPING):
                     s.mode_timer += seg
             done += seg
@@ -199,6 +234,8 @@ class PowertrainSimulator:
             if not (math.isfinite(s.soc) and math.isfinite(s.omega_ce)):
                 raise StepError(f"state not finite at t = {t_c + done:g} s (engine speed {s.omega_ce!r}): "
                                 f"the ON2ON equations ran away (fold)")
+        if steered:
+            s.omega_ce = float(omega_cmd)    # the command is reached (no rounding drift across steps)
         s.t = t_c + dt
         s.feasible = feasible
         self._switch_mode(engine_cmd)

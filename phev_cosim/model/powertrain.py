@@ -60,6 +60,15 @@ class ModelOptions:
         DDP only: evaluate a step at the mid-step speed ``v + a dt / 2`` instead of the start
         speed, so the booked kinetic energy ``m a v_mid dt`` is the exact change over the step
         (formulation §9, gap cause 3). Off in the thesis variant.
+    steer : bool
+        A running engine's speed rate is commanded (M/G1 holds or moves the engine speed, as in
+        a real power-split hybrid) instead of following from the power balance 3.10
+        (formulation §4, "Steered engine speed"). Off: the thesis's ON2ON.
+    trace_miss : bool
+        M/G2 saturates at its drive limits (torque, power, and the battery's discharge limit)
+        like it does at its regenerative ones; the wheel torque it cannot deliver is a trace
+        miss (``T_miss``, ``P_miss``), not a violated constraint (formulation §6, "Trace miss").
+        Off: a demand above the limits is a violation.
     """
 
     lookup: str = "nearest"
@@ -70,6 +79,8 @@ class ModelOptions:
     fuel_outside: float = 1e6
     fold_rate_limit: float = 500.0
     mid_step_speed: bool = False
+    steer: bool = False
+    trace_miss: bool = False
 
     def __post_init__(self) -> None:
         if self.lookup not in LOOKUPS:
@@ -173,12 +184,16 @@ def _off2off(p: Params, omega_s1, omega_r2, omega_r2_dot, T_road, P_dem):
     return _where(omega_r2 == 0, 0.0, _div(num, den)), ws1d
 
 
-def _transition(p: Params, omega_ce_dot, omega_r2_dot):
-    """OFF2ON / ON2OFF (A.6, A.7), engine speed forced, T_e = 0: force (Eq. 3.31), M/G1 rate."""
+def _transition(p: Params, omega_ce_dot, omega_r2_dot, T_e=0.0):
+    """Engine speed rate given: force and M/G1 rate (formulation §4).
+
+    OFF2ON / ON2OFF (A.6, A.7) with ``T_e = 0`` (Eq. 3.31); a steered ON2ON with the engine's
+    torque: the carrier balance ``I_e w_ce' = T_e - F (R+S)`` solved for the gear force.
+    """
     t = p.transmission
     R, S = t.R, t.S
     wced = _num(omega_ce_dot)
-    return -t.I_e * wced / (R + S), ((R + S) * wced - R * omega_r2_dot) / S, wced
+    return (T_e - t.I_e * wced) / (R + S), ((R + S) * wced - R * omega_r2_dot) / S, wced
 
 
 def _on2on(p: Params, T_e, omega_ce, omega_s1, omega_r2, omega_r2_dot, T_road, P_dem):
@@ -196,11 +211,12 @@ def _on2on(p: Params, T_e, omega_ce, omega_s1, omega_r2, omega_r2_dot, T_road, P
 
 
 def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_road, P_dem,
-                   omega_ce_dot_forced) -> dict[str, np.ndarray]:
+                   omega_ce_dot_forced, steer: bool = False) -> dict[str, np.ndarray]:
     """Gear force, shaft accelerations and M/G torques for the four cases (formulation §4).
 
-    ``omega_ce_dot_forced`` is the engine acceleration of a start or stop (OFF2ON, ON2OFF);
-    ON2ON computes its own and OFF2OFF has none. ``T_mg2_star`` is before saturation. With one
+    ``omega_ce_dot_forced`` is the engine acceleration of a start or stop (OFF2ON, ON2OFF), and
+    with ``steer`` also of a running engine (ON2ON: M/G1 takes whatever torque makes the engine
+    follow it); without ``steer`` ON2ON computes its own from 3.10, and OFF2OFF has none. ``T_mg2_star`` is before saturation. With one
     case (a scalar) only that case's equations are evaluated; with an array of cases every case
     is evaluated and each element takes its own (the same arithmetic either way).
     """
@@ -216,17 +232,24 @@ def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_roa
             if case == OFF2OFF:
                 F, omega_s1_dot = _off2off(p, omega_s1, omega_r2, omega_r2_dot, T_road, P_dem)
                 omega_ce_dot = 0.0
-            elif case == ON2ON:
+            elif case == ON2ON and not steer:
                 F, T_mg1_on, omega_ce_dot, omega_s1_dot, fold_den = _on2on(
                     p, T_e, omega_ce, omega_s1, omega_r2, omega_r2_dot, T_road, P_dem)
+            elif case == ON2ON:
+                F, omega_s1_dot, omega_ce_dot = _transition(p, omega_ce_dot_forced, omega_r2_dot, T_e)
+                T_mg1_on = I_mg1 * omega_s1_dot - F * S
             else:
                 F, omega_s1_dot, omega_ce_dot = _transition(p, omega_ce_dot_forced, omega_r2_dot)
             T_mg1 = T_mg1_on if case == ON2ON else I_mg1 * omega_s1_dot - F * S
         else:
             F_off, ws1d_off = _off2off(p, omega_s1, omega_r2, omega_r2_dot, T_road, P_dem)
             F_tr, ws1d_tr, wced_tr = _transition(p, omega_ce_dot_forced, omega_r2_dot)
-            F_on, T_mg1_on, wced_on, ws1d_on, den_on = _on2on(p, T_e, omega_ce, omega_s1, omega_r2, omega_r2_dot,
-                                                              T_road, P_dem)
+            if steer:
+                F_on, ws1d_on, wced_on = _transition(p, omega_ce_dot_forced, omega_r2_dot, T_e)
+                T_mg1_on, den_on = I_mg1 * ws1d_on - F_on * S, np.inf
+            else:
+                F_on, T_mg1_on, wced_on, ws1d_on, den_on = _on2on(p, T_e, omega_ce, omega_s1, omega_r2,
+                                                                  omega_r2_dot, T_road, P_dem)
             F = _sel(case, F_off, F_tr, F_tr, F_on)
             omega_ce_dot = _sel(case, 0.0, wced_tr, wced_tr, wced_on)
             omega_s1_dot = _sel(case, ws1d_off, ws1d_tr, ws1d_tr, ws1d_on)
@@ -241,14 +264,31 @@ def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_roa
     }
 
 
-def mg2_saturate(p: Params, T_mg2_star, omega_r2, apply) -> tuple[np.ndarray, np.ndarray]:
-    """M/G2 regenerative saturation and the friction brake (formulation §4). Returns (T_mg2, T_fb)."""
+def mg2_drive_limit(p: Params, omega_r2):
+    """The most torque M/G2 can drive with at ``omega_r2``: its torque limit, or its power limit."""
+    m = p.mg2
+    with _quiet(omega_r2):
+        return _where(omega_r2 * m.T_max > m.P_max, _div(m.P_max, omega_r2), m.T_max)
+
+
+def mg2_saturate(p: Params, T_mg2_star, omega_r2, apply, drive_limit=False) -> tuple[np.ndarray, ...]:
+    """M/G2 saturation (formulation §4): returns ``(T_mg2, T_fb, T_miss)``.
+
+    Regenerative: below its torque or power limit M/G2 holds the limit and the friction brake
+    ``T_fb = K (T_mg2 - T_mg2*) >= 0`` (at the wheels) takes the rest (``apply``). Driving (with
+    ``drive_limit``, formulation §6 "Trace miss"): above its limits M/G2 delivers the limit and
+    ``T_miss = K (T_mg2* - T_mg2) >= 0`` is the wheel torque the powertrain cannot deliver.
+    """
     m = p.mg2
     T = _where(T_mg2_star < m.T_min, m.T_min, T_mg2_star)
     with _quiet(T):
         T = _where((T * omega_r2 < m.P_min) & (omega_r2 != 0), _div(m.P_min, omega_r2), T)
     T = _where(apply, T, T_mg2_star)
-    return T, p.transmission.K * (T - T_mg2_star)
+    top = mg2_drive_limit(p, omega_r2)
+    T = _where(drive_limit & (T > top), top, T)
+    K = p.transmission.K
+    diff = T - T_mg2_star
+    return T, K * _where(diff > 0, diff, 0.0), K * _where(diff < 0, -diff, 0.0)
 
 
 def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptions) -> dict[str, np.ndarray]:
@@ -262,6 +302,44 @@ def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptio
         PE2 = P2 * eta2 ** (-_sign(P2))
     return {"P_mg1": P1, "P_mg2": P2, "eta_mg1": eta1, "eta_mg2": eta2, "PE_mg1": PE1, "PE_mg2": PE2,
             "P_batt": PE1 + PE2, "maps_inside": in1 & in2}
+
+
+_BISECTIONS = 40
+
+
+def _pack_limited_drive(p: Params, case, T_mg1, omega_s1, T_mg2, omega_r2, el: dict, opts: ModelOptions):
+    """With trace miss, M/G2 also drives no harder than the pack's discharge limit allows
+    (formulation §6, "Trace miss"): where ``P_batt`` exceeds it with M/G2 driving (a start
+    excepted, which the limit does not constrain), M/G2's torque is lowered, by bisection on the
+    electric power through the efficiency map, to the largest that keeps ``P_batt`` within it.
+    Returns ``(T_mg2, electric powers)``; elsewhere both are as given."""
+    lim = p.battery.P_max
+    over = (el["P_batt"] > lim) & (T_mg2 > 0) & (case != OFF2ON)
+    if _scalar(over):
+        if not over:
+            return T_mg2, el
+        lo, hi = 0.0, T_mg2
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            if electric_power(p, T_mg1, omega_s1, mid, omega_r2, opts)["P_batt"] > lim:
+                hi = mid
+            else:
+                lo = mid
+        return lo, electric_power(p, T_mg1, omega_s1, lo, omega_r2, opts)
+    if not over.any():
+        return T_mg2, el
+    shape = np.broadcast(over, T_mg1, omega_s1, T_mg2, omega_r2).shape
+    idx = np.nonzero(np.broadcast_to(over, shape))
+    t1, w1, w2 = (np.broadcast_to(x, shape)[idx] for x in (T_mg1, omega_s1, omega_r2))
+    lo, hi = np.zeros(len(t1)), np.broadcast_to(T_mg2, shape)[idx].copy()
+    for _ in range(_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        high = electric_power(p, t1, w1, mid, w2, opts)["P_batt"] > lim
+        hi = np.where(high, mid, hi)
+        lo = np.where(high, lo, mid)
+    T_new = np.array(np.broadcast_to(T_mg2, shape), dtype=float)
+    T_new[idx] = lo
+    return T_new, electric_power(p, T_mg1, omega_s1, T_new, omega_r2, opts)
 
 
 def engine_fuel_rate(p: Params, case, omega_ce, T_e, opts: ModelOptions,
@@ -286,20 +364,27 @@ def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
     """Every signal and rate at one instant, with one violation flag per constraint.
 
     This is the continuous-time form the FMU integrates. Keys: the road-load and shaft signals,
-    ``T_mg2``, ``T_fb``, powers, ``P_e``, ``current``, ``soc_dot``, ``fuel_rate``, and
-    ``viol_<name>`` for each name in :data:`CONSTRAINTS` (True where violated). With
-    ``with_pack=False`` the pack is left out (no ``voc``, ``current``, ``soc_dot``; the SOC and
-    pack-power flags are False): the DDP's SOC-free step computes the pack per SOC node itself.
+    ``T_mg2``, ``T_fb``, ``T_miss`` and ``P_miss`` (the trace miss at the wheels), powers,
+    ``P_e``, ``current``, ``soc_dot``, ``fuel_rate``, and ``viol_<name>`` for each name in
+    :data:`CONSTRAINTS` (True where violated). With ``with_pack=False`` the pack is left out (no
+    ``voc``, ``current``, ``soc_dot``; the SOC and pack-power flags are False): the DDP's SOC-free
+    step computes the pack per SOC node itself.
     """
     case = int(case) if _scalar(case) else np.asarray(case)
     rl = road_load(p, v, v_dot)
     sh = shaft_dynamics(p, case, omega_ce, T_e, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"],
-                        rl["P_dem"], omega_ce_dot_forced)
+                        rl["P_dem"], omega_ce_dot_forced, opts.steer)
     apply_sat = (case != ON2OFF) | opts.mg2_saturation_in_stop
-    T_mg2, T_fb = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], apply_sat)
+    T_mg2, T_fb, T_miss = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], apply_sat, opts.trace_miss)
     el = electric_power(p, sh["T_mg1"], sh["omega_s1"], T_mg2, rl["omega_r2"], opts)
+    if opts.trace_miss:
+        T_mg2, el = _pack_limited_drive(p, case, sh["T_mg1"], sh["omega_s1"], T_mg2, rl["omega_r2"], el, opts)
+        short = sh["T_mg2_star"] - T_mg2
+        T_miss = p.transmission.K * _where(short > 0, short, 0.0)
     fuel, fuel_inside = engine_fuel_rate(p, case, sh["omega_ce"], sh["T_e"], opts, transition_scale)
-    out = {**rl, **sh, **el, "T_mg2": T_mg2, "T_fb": T_fb, "P_e": sh["T_e"] * sh["omega_ce"], "fuel_rate": fuel}
+    out = {**rl, **sh, **el, "T_mg2": T_mg2, "T_fb": T_fb, "T_miss": T_miss,
+           "P_miss": T_miss * rl["omega_r2"] / p.transmission.K,
+           "P_e": sh["T_e"] * sh["omega_ce"], "fuel_rate": fuel}
     deliverable = True
     if with_pack:
         bs = battery_state(p.battery, soc, el["P_batt"])
@@ -312,6 +397,9 @@ def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
     return out
 
 
+_P_TOL = 1e-6   # W
+
+
 def instant_violations(p: Params, case, s: dict, soc, deliverable, opts: ModelOptions) -> dict[str, np.ndarray]:
     """The constraints (formulation §6) that hold at an instant (start-of-step values)."""
     m1, m2, e, b = p.mg1, p.mg2, p.engine, p.battery
@@ -322,7 +410,9 @@ def instant_violations(p: Params, case, s: dict, soc, deliverable, opts: ModelOp
         "mg1_power": (s["P_mg1"] < m1.P_min) | (s["P_mg1"] > m1.P_max),
         "mg1_speed": (s["omega_s1"] < m1.speed_min) | (s["omega_s1"] > m1.speed_max),
         "mg2_torque": (s["T_mg2"] < m2.T_min) | (s["T_mg2"] > m2.T_max),
-        "mg2_power": (s["P_mg2"] < m2.P_min) | (s["P_mg2"] > m2.P_max),
+        # a saturated M/G2 sits on its power limit: T = P_lim / omega gives T omega = P_lim only to
+        # within rounding, which must not count as a violation
+        "mg2_power": (s["P_mg2"] < m2.P_min - _P_TOL) | (s["P_mg2"] > m2.P_max + _P_TOL),
         "batt_power": (case != OFF2ON) & ((s["P_batt"] < b.P_min) | (s["P_batt"] > b.P_max)),
         "engine_torque": on & ((s["T_e"] < 0) | (s["T_e"] > e.T_max)
                                | (s["T_e"] > _polyval(e.max_torque_polynomial, w))),
@@ -354,22 +444,31 @@ class MechanicalStep:
     # fractions of each speed range, so that a boundary in engine speed can fall between nodes
     hard_feasible: np.ndarray | None = field(default=None, repr=False)
     speed_margin: np.ndarray | None = field(default=None, repr=False)
+    miss_J: np.ndarray | float = 0.0   # wheel energy not delivered over the step (trace miss)
 
 
 def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
-                        opts: ModelOptions) -> MechanicalStep:
+                        opts: ModelOptions, omega_next=None) -> MechanicalStep:
     """One DDP step of ``dt`` without the pack: everything that does not depend on SOC (formulation §4-§7).
 
     Forward Euler over ``dt`` with all powers at the step's start speeds; a start spins the engine
-    to ``omega_rev`` and a stop to 0 within the step (A.6, A.7).
+    to ``omega_rev`` and a stop to 0 within the step (A.6, A.7). With ``opts.steer`` a running
+    engine goes to ``omega_next`` at a constant rate (the steered ON2ON of formulation §4), so
+    its next speed is exactly that value. With ``opts.trace_miss`` M/G2 saturates at its drive
+    limits and ``miss_J`` is the wheel energy not delivered (formulation §6).
     """
     case = np.asarray(case)
     omega_ce = np.asarray(omega_ce, dtype=float)
+    if opts.steer and omega_next is None and np.any(case == ON2ON):
+        raise ValueError("ddp_mechanical_step: a steered engine speed needs omega_next")
     if opts.mid_step_speed:
         v = np.asarray(v, dtype=float) + 0.5 * np.asarray(v_dot, dtype=float) * dt
-    wdot_forced = _where(case == OFF2ON, p.engine.omega_rev / dt, _where(case == ON2OFF, -omega_ce / dt, 0.0))
+    steered = opts.steer and omega_next is not None
+    on_rate = (np.asarray(omega_next, dtype=float) - omega_ce) / dt if steered else 0.0
+    wdot_forced = _where(case == OFF2ON, p.engine.omega_rev / dt, _where(case == ON2OFF, -omega_ce / dt, on_rate))
     s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced, with_pack=False)
-    w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, s["omega_ce"] + s["omega_ce_dot"] * dt)
+    w_on = np.asarray(omega_next, dtype=float) if steered else s["omega_ce"] + s["omega_ce_dot"] * dt
+    w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, w_on)
     # end-of-step M/G speeds: from the step's start, or from mid-step in the mid-step variant
     # (the M/G1 speed also moves with the engine's, which starts at its node)
     tail = 0.5 * dt if opts.mid_step_speed else dt
@@ -411,6 +510,7 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
         omega_ce_next=_where(bad, omega_ce, w_next), start=case == OFF2ON,
         feasible=feasible, violations=viol, signals=s,
         hard_feasible=hard, speed_margin=_where(np.isfinite(margin), margin, 0.0),
+        miss_J=_where(np.isfinite(s["P_miss"]), s["P_miss"], 0.0) * dt,
     )
 
 
@@ -457,7 +557,7 @@ def ddp_four_variable_step(p: Params, omega_ce, T_e, T_mg1, v, v_dot, dt: float,
     """The SOC-free part of a Case Study 2 step (engine always on, T_e and T_mg1 meshed)."""
     rl = road_load(p, v, v_dot)
     sh = four_variable_shafts(p, omega_ce, T_e, T_mg1, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"])
-    T_mg2, T_fb = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], True)
+    T_mg2, T_fb, _ = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], True)
     el = electric_power(p, sh["T_mg1"], sh["omega_s1"], T_mg2, rl["omega_r2"], opts)
     fuel, _ = engine_fuel_rate(p, ON2ON, sh["omega_ce"], sh["T_e"], opts)
     s = {**rl, **sh, **el, "T_mg2": T_mg2, "T_fb": T_fb, "fuel_rate": fuel}

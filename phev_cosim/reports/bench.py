@@ -44,10 +44,10 @@ def _solve_case(args) -> dict:
     params, cycle, case = args
     from ddp import solve
 
-    from ..dp.problem import MeshSpec, PHEVProblem
+    from ..dp.problem import MeshSpec
     v = case.variant
-    prob = PHEVProblem(params, cycle, MeshSpec(n_s=case.n_s), v.options(), interpolation=v.interpolation)
-    warm = PHEVProblem(params, cycle.window(0, 3), MeshSpec(n_s=41), v.options(), interpolation=v.interpolation)
+    prob = v.problem(params, cycle, MeshSpec(n_s=case.n_s))
+    warm = v.problem(params, cycle.window(0, 3), MeshSpec(n_s=41))
     solve(warm, engine=case.engine, store_feasible=True, store_all_c2g=warm.level_set)   # load/compile kernels
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t0 = time.perf_counter()

@@ -43,6 +43,10 @@ TERMS = f"""## Terms
   constraint of formulation §6 was violated in the FMU.
 - **Free-energy steps**: forward-pass steps whose snapped SOC did not move although the model's
   SOC fell by more than a tenth of a mesh cell (discharge the mesh never charged).
+- **Trace miss**: seconds, and wheel energy, that the powertrain could not deliver because the
+  cycle asks for more wheel torque than M/G2 and the engine can give at any engine speed
+  (formulation §6); the vehicle gets what they can give, and the rest of the cycle is driven
+  and optimised normally. Only variants with trace miss allow it (in the FMU: `trace_miss`).
 - **Fallback steps**: replay steps at which the FMU's state had no feasible continuation in the
   DDP, so the input of the nearest node (or engine speed) with one was used (formulation §9).
 """
@@ -180,6 +184,15 @@ def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path, g2g
     return names
 
 
+def _miss(r: dict) -> str:
+    """Trace miss of one run: seconds and wheel energy, the prediction's and the FMU's."""
+    ds, fs = r.get("ddp_trace_miss_s", 0.0), r.get("fmu_trace_miss_s", 0.0)
+    if not (ds or fs):
+        return "none"
+    return (f"{ds:.0f} s, {r.get('ddp_trace_miss_kJ', 0.0):.0f} kJ / "
+            f"{fs:.1f} s, {r.get('fmu_trace_miss_kJ', 0.0):.0f} kJ")
+
+
 def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str | Path, command: str,
                  machine: str, wall_s: float, timing: Timing, g2gal: float) -> Path:
     """Write report.md, results.csv/.json, figures and the kept trajectories into ``out``."""
@@ -242,7 +255,8 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
     L += ["", TERMS, "## Every run", "",
           "| variant | SOC pts | SOC_0 | final SOC: prediction / FMU | largest SOC gap | fuel (g): prediction / FMU "
           "| gap | engine starts: prediction / FMU | free-energy steps | fallback steps | FMU violation | fold (s) "
-          "| replay in h | replay (s) |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| trace miss: prediction / FMU | replay in h | replay (s) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in df.to_dict("records"):
         pf = f"{r['ddp_soc_final']:.4f}" if r["ddp_feasible"] else "no feasible path"
         fd, ff = r["ddp_fuel_gal"] / g2gal, r["fmu_fuel_gal"] / g2gal
@@ -250,7 +264,7 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
                  f"{r['max_soc_gap']:.4f} | {fd:.1f} / {ff:.1f} | "
                  f"{_pct(fd, ff, NEAR_ZERO_FUEL_G, 'g', '.1f') if r['ddp_feasible'] else '-'} | "
                  f"{r['ddp_engine_starts']} / {r['fmu_engine_starts']} | {r['ddp_free_steps']} | {r['fallback_steps']} | "
-                 f"{_viol(r['fmu_violation_s'])} | {r['fold_s']:.1f} | "
+                 f"{_viol(r['fmu_violation_s'])} | {r['fold_s']:.1f} | {_miss(r)} | "
                  f"{_h(r['h_converged'], r['h_change_soc'], r['h_change_cc_fuel'])} | "
                  f"{r['replay_s']:.1f}{' (cached)' if r.get('replay_cached') else ''} |")
     L += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]

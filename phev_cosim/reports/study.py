@@ -10,7 +10,7 @@ from ddp import solve
 
 from ..dp.forward import forward_pass
 from ..dp.policy import forward_interpolated
-from ..dp.problem import MeshSpec, PHEVProblem
+from ..dp.problem import MeshSpec
 from ..dp.variants import THESIS, Variant
 from ..model.cycles import DriveCycle
 from ..model.params import Params
@@ -29,8 +29,7 @@ def soc_mesh_study(params: Params, cycle: DriveCycle, soc_points: list[int], eng
     """Final SOC from 0.8 and mpg from 0.3 per SOC mesh, beside the thesis's B.2 values."""
     rows = []
     for n_s in soc_points:
-        prob = PHEVProblem(params, cycle, MeshSpec(n_w=n_w, n_s=n_s, n_T=n_T), variant.options(),
-                           interpolation=variant.interpolation)
+        prob = variant.problem(params, cycle, MeshSpec(n_w=n_w, n_s=n_s, n_T=n_T))
         t0 = time.perf_counter()
         sol = solve(prob, engine=engine, memory_budget=memory_budget, progress=progress, store_all_c2g=prob.level_set)
         t_solve = time.perf_counter() - t0

@@ -88,6 +88,10 @@ class ReplaySummary:
     fmu_violation_total_s: float
     fold_s: float
     ddp_no_path: tuple[str, ...] = ()    # why the DDP has no feasible path (empty when it has one)
+    ddp_trace_miss_s: float = 0.0        # time and wheel energy the powertrain could not deliver
+    ddp_trace_miss_kJ: float = 0.0
+    fmu_trace_miss_s: float = 0.0
+    fmu_trace_miss_kJ: float = 0.0
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -100,16 +104,32 @@ class ReplayResult:
     summary: ReplaySummary
 
 
-def input_command(problem: PHEVProblem, i_w: int, u: int) -> tuple[bool, float]:
-    """Engine command and torque for input ``u`` taken from engine-speed node ``i_w`` (A.1).
+def input_command(problem: PHEVProblem, i_w: int, u: int) -> tuple[bool, float, float]:
+    """Engine command, torque and engine-speed command for input ``u`` taken from engine-speed
+    node ``i_w`` (A.1; formulation §7).
 
     Input 0 is "off"; from the off node input 1 is a start (no torque), from an on node input
-    ``j`` is "on at trq_vec[j-1]". Applied to an FMU whose engine is in the other state (a
-    fallback of last resort) the same rule gives the natural meaning (start, or idle at 0 N*m).
+    ``u`` is "on at the input's torque", and with a steered engine speed "go to the input's next
+    node" (the speed command; 0 otherwise). Applied to an FMU whose engine is in the other state
+    (a fallback of last resort) the same rule gives the natural meaning (start, or idle at 0 N*m).
     """
     if u == 0:
-        return False, 0.0
-    return True, (float(problem.trq_vec[u - 1]) if i_w != 0 else 0.0)
+        return False, 0.0, 0.0
+    if i_w == 0:
+        return True, 0.0, 0.0
+    return True, float(problem.input_torque[i_w, u]), float(problem.steer_target(i_w, u))
+
+
+def fmu_switches(problem: PHEVProblem) -> dict:
+    """The FMU parameters that make it treat a step as the problem's formulation does: the
+    engine-speed command of a steered formulation, M/G2 saturation where trace miss is allowed.
+    Empty for the thesis's formulation (the FMU's defaults)."""
+    out = {}
+    if problem.speed_steps:
+        out["speed_control"] = "command"
+    if problem.trace_miss:
+        out["trace_miss"] = True
+    return out
 
 
 def _nearest_feasible(problem: PHEVProblem, feas: np.ndarray, on: bool, w: float, s: float) -> tuple[int, int, str] | None:
@@ -157,7 +177,9 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
     ddp_df, ddp_sum = prediction if prediction is not None else prediction_of(problem, sol, soc0)
     cyc, N, n_s = problem.cycle, sol.n_steps, sol.n2
     w0, s0 = ddp_sum.omega0, ddp_sum.soc0
-    fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h, "integrator": integrator})
+    fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h, "integrator": integrator,
+               **fmu_switches(problem)})
+    steer = bool(problem.speed_steps)
     dt = problem.dt / comm_per_step
     rows = []
     out = fmu.get()
@@ -175,7 +197,7 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         elif pol is not None:
             # interpolating DDP: one step re-chosen at the FMU's own state (phev_cosim.dp.policy)
             c, reason = pol.choose_with_fallback(k, w, s, on)
-            i_w_cmd, u = (1 if on else 0), c.u
+            i_w_cmd, u = c.node, c.u
             fallbacks += bool(reason)
         else:
             feas = sol.feasible_at(k)
@@ -189,21 +211,22 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
                     reason = f"node ({i_w},{i_s}) infeasible; used ({i_w_cmd},{i_s_cmd}), {why}"
                 fallbacks += 1
             u = int(sol.policy[k, i_w_cmd * n_s + i_s_cmd])
-        engine_cmd, T = input_command(problem, i_w_cmd, u)
+        engine_cmd, T, w_cmd = input_command(problem, i_w_cmd, u)
         rows.append({"t_s": k * problem.dt, "v_mps": cyc.speed[k], "soc": s, "omega_ce": w,
-                     "engine_state": out["engine_state"], "node_w": i_w, "node_s": i_s, "input": u,
-                     "engine_cmd": engine_cmd, "T_e_cmd": T, "fallback": reason, "fuel_g": out["fuel_mass"],
-                     "P_batt": out["P_batt"], "feasible": out["feasible"]})
+                     "engine_state": out["engine_state"], "node_w": i_w_cmd if steer else i_w, "node_s": i_s,
+                     "input": u, "engine_cmd": engine_cmd, "T_e_cmd": T, "omega_ce_cmd": w_cmd, "fallback": reason,
+                     "fuel_g": out["fuel_mass"], "P_batt": out["P_batt"], "feasible": out["feasible"],
+                     "trace_miss_J": out.get("trace_miss_energy", 0.0)})
         for j in range(comm_per_step):
             a = cyc.accel[k]
             v = cyc.speed[k] + a * j * dt
-            if not fmu.step(dt, v, a, engine_cmd, T):
+            if not fmu.step(dt, v, a, engine_cmd, T, w_cmd if steer else None):
                 msgs = "; ".join(m for _, _, m in fmu.messages[-3:])
                 raise RuntimeError(f"FMU refused the step at t = {k * problem.dt + j * dt:g} s: {msgs}")
         out = fmu.get()
     rows.append({"t_s": N * problem.dt, "v_mps": cyc.speed[N], "soc": out["soc"], "omega_ce": out["omega_ce"],
                  "engine_state": out["engine_state"], "fuel_g": out["fuel_mass"], "P_batt": out["P_batt"],
-                 "feasible": out["feasible"], "fallback": ""})
+                 "feasible": out["feasible"], "fallback": "", "trace_miss_J": out.get("trace_miss_energy", 0.0)})
     traj = pd.DataFrame(rows)
     g2gal = problem.params.grams_to_gallons
     miles = cyc.distance_mi
@@ -233,5 +256,8 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         fallback_steps=fallbacks, fmu_violation_s=viol, fmu_violation_total_s=float(sum(viol.values())),
         fold_s=viol.get("fold", 0.0),
         ddp_no_path=() if ddp_sum.feasible else tuple(no_path_reasons(problem, ddp_df)),
+        ddp_trace_miss_s=ddp_sum.trace_miss_s, ddp_trace_miss_kJ=ddp_sum.trace_miss_kJ,
+        fmu_trace_miss_s=float(out.get("trace_miss_time", 0.0)),
+        fmu_trace_miss_kJ=float(out.get("trace_miss_energy", 0.0)) / 1e3,
     )
     return ReplayResult(traj, ddp_df, summary)

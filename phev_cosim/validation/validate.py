@@ -84,11 +84,10 @@ def load_vehicle(cfg: ValidationConfig):
 
 def problem_for(cfg: ValidationConfig, variant: Variant, n_s: int, params=None):
     """The DDP problem of one variant and SOC mesh."""
-    from ..dp.problem import MeshSpec, PHEVProblem
+    from ..dp.problem import MeshSpec
     from ..model.cycles import load_cycle
-    return PHEVProblem(params if params is not None else load_vehicle(cfg), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
-                       MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T), variant.options(),
-                       interpolation=variant.interpolation)
+    return variant.problem(params if params is not None else load_vehicle(cfg), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
+                           MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T))
 
 
 def cache_key(problem) -> str:
