@@ -130,13 +130,13 @@ def test_energy_consistent_variant_closes_the_soc_gap(tmp_path):
 def interp_validation(tmp_path_factory):
     d = tmp_path_factory.mktemp("val_interp")
     cfg = ValidationConfig(soc_points=(421, 621), workers=2, cache_dir=str(d / "cache"), h_check="ends",
-                           variants=(VARIANTS["recommended"],))
+                           variants=(VARIANTS["interp"],))
     df, _, _ = run_validation(cfg, progress=False, log=_quiet)
     return df, gaps(df)
 
 
 def test_interp_variant_meets_its_target(interp_validation):
-    """The recommended variant's target, asserted as stated (not from a measurement): at 621 SOC
+    """The interp variant's target, asserted as stated (not from a measurement): at 621 SOC
     points, the DDP's SOC depletion from 0.8 and its charge-corrected fuel from 0.3 each within
     5% of the FMU's (closed loop, the FMU's default Heun integrator at h = 0.1 s). Measured
     (docs/validation.md): -1.3% and -3.0% at 621 points; at 421 points the fuel gap is -7.0%

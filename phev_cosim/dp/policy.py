@@ -31,6 +31,7 @@ class Choice:
     node: int               # the engine-speed node whose input table ``u`` indexes
     feasible: bool          # interpolated level <= 0 (a feasible continuation exists)
     level: float
+    step_ok: bool           # this step itself violates nothing (hard constraints, SOC and speed limits)
     cost_gal: float         # the step's fuel (gal)
     soc_next: float
     omega_next: float
@@ -99,11 +100,12 @@ class InterpolatedPolicy:
         Jc = np.where(hard, np.inf, pr.step_cost(m["fuel_g"], m["miss_J"]) + J)
         u = best_choice(Lc, Jc)
         bl = Lc[u]
+        step_ok = bool(not hard[u] and max(g[u], m["speed_margin"][u]) <= 0)
         sig = {key: float(m[key][u]) for key in SIGNALS}
         w_next = float(m["omega_ce_next"][u])
         if pr.interpolation == "soc" and w_next > 0:
             w_next = float(pr.outer_grid.values[max(1, int(pr.outer_grid.snap(w_next)))])
-        return Choice(u=u, node=row, feasible=bool(bl <= 0), level=float(bl), cost_gal=float(cost[u]),
+        return Choice(u=u, node=row, feasible=bool(bl <= 0), level=float(bl), step_ok=step_ok, cost_gal=float(cost[u]),
                       soc_next=float(x2n[u]), omega_next=w_next, case=int(case[u]),
                       T_e=float(T_e[u]), P_batt=float(m["P_batt"][u]), fuel_g=float(m["fuel_g"][u]), signals=sig)
 
@@ -155,7 +157,10 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
         # engine-speed node that has a feasible input; counted in the summary
         c, reason = pol.choose_with_fallback(k, w, s, on)
         moved += bool(reason) and c.feasible
-        step_ok = c.feasible
+        # what the prediction does at this step, not what the interpolated level expects of its
+        # future (a start node next to the feasible set's boundary can read a level just above
+        # 0 and still be followed by a path that violates nothing)
+        step_ok = c.step_ok
         infeasible += not step_ok
         rows.append({
             "t_s": k * problem.dt, "v_mps": problem.cycle.speed[k], "a_mps2": problem.cycle.accel[k],

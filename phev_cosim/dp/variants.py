@@ -110,7 +110,7 @@ INTERP = Variant("interp", lookup="linear", forced_start_soc_drop=False, standst
 
 #: how far a steered engine speed may move per step, in engine-speed nodes (docs/validation.md
 #: says how it was chosen)
-STEER_SPEED_STEPS = 6
+STEER_SPEED_STEPS = 2
 STEER = replace(INTERP, name="steer", speed_steps=STEER_SPEED_STEPS, trace_miss=True,
                 description="interp with a steered engine speed (M/G1 holds or moves it, the next engine-speed node "
                             f"within {STEER_SPEED_STEPS} of the present one) and trace miss where the powertrain "

@@ -61,15 +61,25 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
                  "fmu_violation_s": f"{hi['fmu_violation_total_s']:.0f}/{lo['fmu_violation_total_s']:.0f}",
                  "fold_s": f"{hi['fold_s']:.0f}/{lo['fold_s']:.0f}",
                  "starts_ddp_fmu": f"{int(lo['ddp_engine_starts'])}/{int(lo['fmu_engine_starts'])}",
-                 "fallback_steps": f"{int(hi['fallback_steps'])}/{int(lo['fallback_steps'])}"}
+                 "fallback_steps": f"{int(hi['fallback_steps'])}/{int(lo['fallback_steps'])}",
+                 "trace_miss_s": "/".join(f"{x.get('ddp_trace_miss_s', 0.0):.0f}:{x.get('fmu_trace_miss_s', 0.0):.0f}"
+                                          for x in (hi, lo))}
             r["depletion_gap_pct"] = 100 * (r["ddp_depletion"] / r["fmu_depletion"] - 1)
             r["cc_fuel_gap_pct"] = 100 * (r["ddp_cc_fuel_g"] / r["fmu_cc_fuel_g"] - 1)
             if times is not None and cfg["cycle"] == "udds" and (variant, n) in times.index:
                 r["solve_s"], r["solve_ratio"] = times.loc[(variant, n)]
             else:
-                r["solve_s"], r["solve_ratio"] = np.nan, np.nan
+                # the report's own solve time (measured when the solution was made, in the
+                # validation's worker), and its ratio to the thesis variant's in the same report
+                r["solve_s"], r["solve_ratio"] = float(g["solve_s"].iloc[0]) if "solve_s" in g else np.nan, np.nan
             rows.append(r)
-    return pd.DataFrame(rows)
+    df = pd.DataFrame(rows)
+    if not df.empty:
+        base = df[df["variant"] == "thesis"].set_index(["cycle", "soc_points"])["solve_s"]
+        for i, r in df.iterrows():
+            if np.isnan(r["solve_ratio"]) and (r["cycle"], r["soc_points"]) in base.index:
+                df.loc[i, "solve_ratio"] = r["solve_s"] / base.loc[(r["cycle"], r["soc_points"])]
+    return df
 
 
 def compare_markdown(df: pd.DataFrame, command: str) -> str:
@@ -78,17 +88,20 @@ def compare_markdown(df: pd.DataFrame, command: str) -> str:
     L = [f"Command: `{command}`", "",
          "Depletion from 0.8, charge-corrected fuel from 0.3 (g; 30% engine-to-pack). 'a/b' columns: "
          "from 0.8 / from 0.3. Solve time: median full-UDDS solve of `bench` (numba), and its "
-         "ratio to the thesis variant at the same mesh; '-' where not benchmarked.", "",
+         "ratio to the thesis variant at the same mesh (without a bench table: the report's own "
+         "solve time, and its ratio to the thesis variant's in the same report); '-' where not known. "
+         "Trace miss: seconds, prediction:FMU, from 0.8 / from 0.3.", "",
          "| cycle | variant | SOC pts | DDP depl. | FMU depl. | gap | DDP cc fuel | FMU cc fuel | gap | "
-         "h conv. | FMU viol. s | fold s | starts DDP/FMU (0.3) | fallbacks | solve s | x thesis |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         "h conv. | FMU viol. s | fold s | trace miss s | starts DDP/FMU (0.3) | fallbacks | solve s | x thesis |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in df.to_dict("records"):
         nope = "no feasible path"
         L.append(f"| {r['cycle']} | {r['variant']} | {r['soc_points']} | {f(r['ddp_depletion'], '.4f', nope)} | "
                  f"{f(r['fmu_depletion'], '.4f')} | {f(r['depletion_gap_pct'], '+.1f')}% | "
                  f"{f(r['ddp_cc_fuel_g'], '.1f', nope)} | "
                  f"{f(r['fmu_cc_fuel_g'], '.1f')} | {f(r['cc_fuel_gap_pct'], '+.1f')}% | {r['h_converged']} | "
-                 f"{r['fmu_violation_s']} | {r['fold_s']} | {r['starts_ddp_fmu']} | {r['fallback_steps']} | "
+                 f"{r['fmu_violation_s']} | {r['fold_s']} | {r['trace_miss_s']} | {r['starts_ddp_fmu']} | "
+                 f"{r['fallback_steps']} | "
                  f"{f(r['solve_s'], '.1f')} | {f(r['solve_ratio'], '.2f')} |")
     return "\n".join(L) + "\n"
 
