@@ -160,7 +160,7 @@ def test_bench_smoke(tmp_path):
     import pandas as pd
     assert main(["bench", "--quick", "--out", str(tmp_path), "--no-progress"]) == 0
     df = pd.read_csv(tmp_path / "bench.csv")
-    assert set(df["variant"]) == {"thesis", "interp", "interp (interpolation=soc+omega)"}
+    assert set(df["variant"]) == {"thesis", "interp", "interp (interpolation=soc+omega)", "steer"}
     assert set(df["engine"]) == {"numba", "numpy"}
     th = df[(df["variant"] == "thesis") & (df["engine"] == "numba")]
     assert (th["ratio_to_thesis"] == 1.0).all() and (df["solve_s"] > 0).all()

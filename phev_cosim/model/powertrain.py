@@ -304,7 +304,7 @@ def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptio
             "P_batt": PE1 + PE2, "maps_inside": in1 & in2}
 
 
-_BISECTIONS = 40
+_BISECTIONS = 24   # 305 N*m / 2**24: 2e-5 N*m
 
 
 def _pack_limited_drive(p: Params, case, T_mg1, omega_s1, T_mg2, omega_r2, el: dict, opts: ModelOptions):

@@ -22,13 +22,13 @@ import numba
 import numpy as np
 import pandas as pd
 
-from ..dp.variants import INTERP, THESIS, Variant
+from ..dp.variants import INTERP, STEER, THESIS, Variant
 from ..model.cycles import DriveCycle
 from ..model.params import Params
 from .study import THESIS_B2
 
 #: the variants the benchmark times, each under its own name
-BENCH_VARIANTS: tuple[Variant, ...] = (THESIS, INTERP, INTERP.with_switches(interpolation="soc+omega"))
+BENCH_VARIANTS: tuple[Variant, ...] = (THESIS, INTERP, INTERP.with_switches(interpolation="soc+omega"), STEER)
 DEFAULT_POINTS = (221, 621, 1621, 4001, 10001)
 
 
