@@ -56,8 +56,7 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
                  "fmu_depletion": hi["fmu_soc_depletion"],
                  "ddp_cc_fuel_g": lo["ddp_cc_fuel_gal"] / g2gal if lo["ddp_feasible"] else np.nan,
                  "fmu_cc_fuel_g": lo["fmu_cc_fuel_gal"] / g2gal,
-                 "h_converged": "/".join("yes" if x is True else ("no" if x is False else "not checked")
-                                         for x in (hi.get("h_converged"), lo.get("h_converged"))),
+                 "h_converged": "/".join(_converged(x) for x in (hi.get("h_converged"), lo.get("h_converged"))),
                  "fmu_violation_s": f"{hi['fmu_violation_total_s']:.0f}/{lo['fmu_violation_total_s']:.0f}",
                  "fold_s": f"{hi['fold_s']:.0f}/{lo['fold_s']:.0f}",
                  "starts_ddp_fmu": f"{int(lo['ddp_engine_starts'])}/{int(lo['fmu_engine_starts'])}",
@@ -80,6 +79,13 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
             if np.isnan(r["solve_ratio"]) and (r["cycle"], r["soc_points"]) in base.index:
                 df.loc[i, "solve_ratio"] = r["solve_s"] / base.loc[(r["cycle"], r["soc_points"])]
     return df
+
+
+def _converged(x) -> str:
+    """A run's h-check verdict as read back from results.json (True, False, or None/NaN)."""
+    if x is None or (isinstance(x, float) and np.isnan(x)):
+        return "not checked"
+    return "yes" if bool(x) else "no"
 
 
 def compare_markdown(df: pd.DataFrame, command: str) -> str:
