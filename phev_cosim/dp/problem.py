@@ -186,15 +186,13 @@ class PHEVProblem:
         self.n_steps = cycle.n_samples - 1
         self.dt = cycle.dt
         self.d_soc = float(self.inner_grid.dx)
-        #: per (engine-speed node, input): the case (OFF2OFF..ON2ON), the engine torque, whether
-        #: the pair is evaluated at all (A.1: from "off" only inputs 0 and 1), and for a steered
-        #: engine speed the next engine-speed node (-1: none)
+        #: per (engine-speed node, input): the case (OFF2OFF..ON2ON), the engine torque, and
+        #: whether the pair is evaluated at all (A.1: from "off" only inputs 0 and 1); a steered
+        #: input's next node is in ``steer_target``
         self.input_case, tidx, self.input_valid, dnode = input_cases(mesh.n_w, mesh.n_T, self.speed_steps)
         self.n_inputs = self.input_case.shape[1]
         self.input_torque = np.where(tidx >= 0, self.trq_vec[np.maximum(tidx, 0)], 0.0)
-        nodes = np.arange(mesh.n_w)[:, None]
-        self.input_next_node = np.where(self.input_case == ON2ON, nodes + dnode, -1) if self.speed_steps else None
-        self._dnode = np.asarray(dnode[1])
+        self._dnode = np.asarray(dnode[1])     # node step per input (the same from every running node)
         self._omega = np.broadcast_to(self.outer_grid.values[:, None], self.input_case.shape)
         self._accel = cycle.accel
         self._chunk = None
