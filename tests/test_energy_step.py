@@ -46,7 +46,7 @@ def test_one_step_errors_vanish_on_the_models_own_trajectory(params, udds):
 
     from phev_cosim.dp.problem import MeshSpec, PHEVProblem
     from phev_cosim.model.powertrain import ddp_soc_step
-    from phev_cosim.validation.diagnostics import one_step_errors, summarize
+    from phev_cosim.validation.diagnostics import one_step_errors
     prob = PHEVProblem(params, udds.window(20, 80), MeshSpec(n_s=221))
     n = prob.n_steps
     soc, fuel = [0.6], [0.0]
@@ -56,7 +56,7 @@ def test_one_step_errors_vanish_on_the_models_own_trajectory(params, udds):
         soc.append(float(nxt))
         fuel.append(fuel[-1] + float(m.fuel_g))
     rep = pd.DataFrame({"t_s": np.arange(n + 1), "node_w": 0, "input": 0, "omega_ce": 0.0, "soc": soc, "fuel_g": fuel})
-    s = summarize(one_step_errors(prob, rep))
-    assert abs(s["soc_err_engine_off"]) < 1e-12 and s["fuel_err_g"] == 0
+    e = one_step_errors(prob, rep)
+    assert abs(e["dsoc_err"].sum()) < 1e-12 and e["fuel_err_g"].sum() == 0
     rep["soc"] = np.array(soc) * 1.001
-    assert abs(summarize(one_step_errors(prob, rep))["soc_err_engine_off"]) > 1e-6
+    assert abs(one_step_errors(prob, rep)["dsoc_err"].sum()) > 1e-6

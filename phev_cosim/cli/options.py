@@ -172,6 +172,10 @@ def add_variant(p: argparse.ArgumentParser, default: str, many: bool) -> None:
                         "twice the kinetic energy)")
     p.add_argument("--mid-step", action="store_true",
                    help="evaluate each step at mid-step speed (books the kinetic-energy change exactly)")
+    p.add_argument("--start-engine-speed", action="store_true",
+                   help="book starts, stops and steered steps at their start-of-step engine speed, as the thesis "
+                        "does (default for every variant but thesis and energy: at the mean of the step's two "
+                        "engine speeds)")
 
 
 def variants_of(a) -> tuple:
@@ -179,7 +183,8 @@ def variants_of(a) -> tuple:
     from ..dp.variants import variant
     return tuple(variant(n).with_switches(
         lookup=a.lookup, interpolation=a.interpolation, forced_start_soc_drop=False if a.no_start_drop else None,
-        standstill_ke_rule=False if a.no_standstill_rule else None, mid_step_speed=True if a.mid_step else None)
+        standstill_ke_rule=False if a.no_standstill_rule else None, mid_step_speed=True if a.mid_step else None,
+        mid_step_engine_speed=False if a.start_engine_speed else None)
         for n in a.variant)
 
 

@@ -46,13 +46,25 @@ class Choice:
 SIGNALS = ("omega_s1", "T_mg1", "omega_r2", "T_mg2", "T_fb", "P_miss")
 
 
-def best_choice(L: np.ndarray, J: np.ndarray) -> int:
-    """The index :func:`ddp.interp.better` picks when it scans ``L`` and ``J`` in order: the
-    least cost among the feasible (``L <= 0``), else the least level; first index on ties."""
+def best_choice(L: np.ndarray, J: np.ndarray, keep: np.ndarray | None = None) -> int:
+    """The input to take given each input's level ``L`` and cost ``J``.
+
+    Where some input is feasible (``L <= 0``): the least cost among those, first index on ties,
+    which is the choice :func:`ddp.interp.better` makes when it scans the inputs in order. Where
+    none is (a state outside the feasible set, formulation §9 "Recovery"): the least level; among
+    inputs tied at it, those that ``keep`` the engine's on/off state first, then the least cost,
+    then the first index, so that a plant state outside the plan neither toggles the engine by
+    index order nor ignores what the inputs cost.
+    """
     feasible = L <= 0.0
     if feasible.any():
         return int(np.argmin(np.where(feasible, J, np.inf)))
-    return int(np.argmin(L))
+    tied = L <= L.min()
+    if not np.isfinite(L.min()):
+        return int(np.argmin(L))
+    if keep is not None and (tied & keep).any():
+        tied = tied & keep
+    return int(np.argmin(np.where(tied, np.where(np.isnan(J), np.inf, J), np.inf)))
 
 
 class InterpolatedPolicy:
@@ -90,15 +102,20 @@ class InterpolatedPolicy:
         drop = np.where(m["start"] & pr.options.forced_start_soc_drop, pr.d_soc, 0.0)
         aux = np.stack([m["P_batt"], drop], axis=-1)
         x2n, ok, g = inner_numpy_level(aux, np.full(case.shape, soc), self._tab(soc)[None, :])
+        # the level of a choice counts the SOC limits at the step's end only: a plant state
+        # already outside them adds the same violation to every input and would hide which
+        # inputs recover (formulation §9, "Recovery"); inside them this changes no choice
+        b = pr.params.battery
+        g_next = np.maximum(b.SOC_min - x2n, x2n - b.SOC_max)
         nxt1, w1 = pr.outer_next(m["omega_ce_next"], case)
         lo2, t2 = inner_weights(pr.inner_grid, x2n)
         L = lookup(self.sol.level.step(k + 1), self.n2, nxt1, w1, lo2, t2)
         J = lookup(self.sol.c2g.step(k + 1), self.n2, nxt1, w1, lo2, t2)
         cost = m["fuel_g"] * pr.params.grams_to_gallons
         hard = ~(valid & m["hard_feasible"] & ok)
-        Lc = np.where(hard, np.inf, np.maximum(np.maximum(g, m["speed_margin"]), L))
+        Lc = np.where(hard, np.inf, np.maximum(np.maximum(g_next, m["speed_margin"]), L))
         Jc = np.where(hard, np.inf, pr.step_cost(m["fuel_g"], m["miss_J"]) + J)
-        u = best_choice(Lc, Jc)
+        u = best_choice(Lc, Jc, keep=(case == ON2ON) if on else (case != OFF2ON))
         bl = Lc[u]
         step_ok = bool(not hard[u] and max(g[u], m["speed_margin"][u]) <= 0)
         sig = {key: float(m[key][u]) for key in SIGNALS}

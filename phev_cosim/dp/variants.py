@@ -28,6 +28,8 @@ class Variant:
     lookup : efficiency and fuel map rule (``nearest``, ``matlab_star``, ``linear``)
     forced_start_soc_drop, standstill_ke_rule : the two DDP-only artefacts (formulation §6)
     mid_step_speed : evaluate a step at ``v + a dt / 2`` (formulation §9, gap cause 3)
+    mid_step_engine_speed : book a start, a stop and a steered step at the mean of its two engine
+        speeds, its limits checked at both ends (formulation §7, "Booking a step")
     interpolation : cost-to-go at a next state: ``nearest`` node, or level-set linear in ``soc``
         or in ``soc+omega`` (formulation §7)
     speed_steps : 0 for the thesis's ON2ON (the engine speed drifts with the vehicle); ``D > 0``
@@ -44,6 +46,7 @@ class Variant:
     forced_start_soc_drop: bool = True
     standstill_ke_rule: bool = True
     mid_step_speed: bool = False
+    mid_step_engine_speed: bool = False
     interpolation: str = "nearest"
     speed_steps: int = 0
     trace_miss: bool = False
@@ -60,7 +63,7 @@ class Variant:
         """The model switches of this variant (extra :class:`ModelOptions` fields on top)."""
         return ModelOptions(lookup=self.lookup, forced_start_soc_drop=self.forced_start_soc_drop,
                             standstill_ke_rule=self.standstill_ke_rule, mid_step_speed=self.mid_step_speed,
-                            **model_kw)
+                            mid_step_engine_speed=self.mid_step_engine_speed, **model_kw)
 
     def problem(self, params, cycle, mesh=None, **model_kw):
         """The :class:`~phev_cosim.dp.problem.PHEVProblem` of this variant on ``cycle``."""
@@ -92,7 +95,8 @@ class Variant:
             return "thesis variant: nearest look-ups, forced SOC drop at a start, standstill rule, start-of-step speeds"
         return (f"look-ups {self.lookup}, forced start drop {'on' if self.forced_start_soc_drop else 'off'}, "
                 f"standstill rule {'on' if self.standstill_ke_rule else 'off'}, "
-                f"{'mid-step' if self.mid_step_speed else 'start-of-step'} speeds, cost-to-go "
+                f"{'mid-step' if self.mid_step_speed else 'start-of-step'} vehicle speed, "
+                f"{'mid-step' if self.mid_step_engine_speed else 'start-of-step'} engine speed, cost-to-go "
                 + ("nearest node" if self.interpolation == "nearest"
                    else f"level-set interpolated in {self.interpolation}")
                 + (f", engine speed steered by up to {self.speed_steps} nodes per step" if self.speed_steps
@@ -105,8 +109,9 @@ THESIS = Variant("thesis", description="the thesis's DDP: nearest look-ups and n
 ENERGY = Variant("energy", mid_step_speed=True,
                  description="the thesis's DDP with each step evaluated at mid-step speed (energy-consistent)")
 INTERP = Variant("interp", lookup="linear", forced_start_soc_drop=False, standstill_ke_rule=False,
-                 mid_step_speed=True, interpolation="soc",
-                 description="level-set interpolation in SOC, mid-step speed, linear look-ups, no DDP-only artefacts")
+                 mid_step_speed=True, mid_step_engine_speed=True, interpolation="soc",
+                 description="level-set interpolation in SOC, mid-step vehicle and engine speeds, linear look-ups, "
+                             "no DDP-only artefacts")
 
 #: how far a steered engine speed may move per step, in engine-speed nodes (docs/validation.md
 #: says how it was chosen)

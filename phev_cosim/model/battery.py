@@ -63,3 +63,23 @@ def battery_state(b: Battery, soc: np.ndarray, p_batt: np.ndarray) -> dict[str, 
 def max_discharge_power(voc, r):
     """The most power a pack with ``V_oc`` and ``R`` can deliver, ``V_oc^2 / (4 R)``."""
     return voc * voc / (4.0 * r)
+
+
+def voc_integral(b: Battery, soc) -> np.ndarray:
+    """``int_{x_0}^{soc} V_oc(s) ds`` (V), exact for the linear, end-clamped ``V_oc`` map: the
+    chemical energy drawn between two SOCs is ``Q_pack`` times the difference (formulation §9)."""
+    x, z = np.asarray(b.voc_map.x, float), np.asarray(b.voc_map.z, float)
+    knots = np.concatenate([[0.0], np.cumsum(0.5 * (z[1:] + z[:-1]) * np.diff(x))])
+    s = np.asarray(soc, dtype=float)
+    i = np.clip(np.searchsorted(x, s, side="right") - 1, 0, len(x) - 2)
+    d = np.clip(s, x[0], x[-1]) - x[i]
+    slope = (z[i + 1] - z[i]) / (x[i + 1] - x[i])
+    inside = knots[i] + z[i] * d + 0.5 * slope * d * d
+    # clamped ends: V_oc is constant beyond the map
+    return inside + np.where(s < x[0], z[0] * (s - x[0]), 0.0) + np.where(s > x[-1], z[-1] * (s - x[-1]), 0.0)
+
+
+def pack_energy_between(b: Battery, soc_from, soc_to) -> np.ndarray:
+    """Chemical energy (J) drawn from the pack going from ``soc_from`` to ``soc_to``:
+    ``Q_pack int_{soc_to}^{soc_from} V_oc dSOC`` (negative when it is charged)."""
+    return b.Q_pack * (voc_integral(b, soc_from) - voc_integral(b, soc_to))

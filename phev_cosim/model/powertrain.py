@@ -60,6 +60,11 @@ class ModelOptions:
         DDP only: evaluate a step at the mid-step speed ``v + a dt / 2`` instead of the start
         speed, so the booked kinetic energy ``m a v_mid dt`` is the exact change over the step
         (formulation §9, gap cause 3). Off in the thesis variant.
+    mid_step_engine_speed : bool
+        DDP only: book a step whose engine speed is set over the step (a start, a stop, a
+        steered ON2ON) at the mean of its two engine speeds instead of the start-of-step one,
+        and check the engine-torque, engine-speed, M/G1-speed and M/G1-power limits at both ends
+        of the step (formulation §7, "Booking a step"). Off in the thesis variant.
     steer : bool
         A running engine's speed rate is commanded (M/G1 holds or moves the engine speed, as in
         a real power-split hybrid) instead of following from the power balance 3.10
@@ -79,6 +84,7 @@ class ModelOptions:
     fuel_outside: float = 1e6
     fold_rate_limit: float = 500.0
     mid_step_speed: bool = False
+    mid_step_engine_speed: bool = False
     steer: bool = False
     trace_miss: bool = False
 
@@ -455,26 +461,39 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
     to ``omega_rev`` and a stop to 0 within the step (A.6, A.7). With ``opts.steer`` a running
     engine goes to ``omega_next`` at a constant rate (the steered ON2ON of formulation §4), so
     its next speed is exactly that value. With ``opts.trace_miss`` M/G2 saturates at its drive
-    limits and ``miss_J`` is the wheel energy not delivered (formulation §6).
+    limits and ``miss_J`` is the wheel energy not delivered (formulation §6). With
+    ``opts.mid_step_speed`` the powers are taken at the mid-step vehicle speed, and with
+    ``opts.mid_step_engine_speed`` a step whose engine speed is set over the step (start, stop,
+    steered ON2ON) at the mean of its two engine speeds, its limits checked at both ends
+    (formulation §7, "Booking a step").
     """
     case = np.asarray(case)
     omega_ce = np.asarray(omega_ce, dtype=float)
     if opts.steer and omega_next is None and np.any(case == ON2ON):
         raise ValueError("ddp_mechanical_step: a steered engine speed needs omega_next")
+    v0 = np.asarray(v, dtype=float)
     if opts.mid_step_speed:
-        v = np.asarray(v, dtype=float) + 0.5 * np.asarray(v_dot, dtype=float) * dt
+        v = v0 + 0.5 * np.asarray(v_dot, dtype=float) * dt
     steered = opts.steer and omega_next is not None
     on_rate = (np.asarray(omega_next, dtype=float) - omega_ce) / dt if steered else 0.0
     wdot_forced = _where(case == OFF2ON, p.engine.omega_rev / dt, _where(case == ON2OFF, -omega_ce / dt, on_rate))
-    s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced, with_pack=False)
-    w_on = np.asarray(omega_next, dtype=float) if steered else s["omega_ce"] + s["omega_ce_dot"] * dt
+    w_eval = omega_ce
+    if opts.mid_step_engine_speed:
+        # the engine speed of a start, a stop or a steered step moves linearly over the step:
+        # its powers (M/G1's above all, which moves the rotors' energy) are booked at the mean
+        # of the two ends; an unsteered ON2ON's end follows from its own rate (start speed kept)
+        w_set_end = _sel(case, 0.0, p.engine.omega_rev, 0.0, np.asarray(omega_next, dtype=float) if steered else omega_ce)
+        w_eval = 0.5 * (omega_ce + w_set_end)
+    s = evaluate(p, case, w_eval, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced, with_pack=False)
+    w_on = np.asarray(omega_next, dtype=float) if steered else omega_ce + s["omega_ce_dot"] * dt
     w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, w_on)
     # end-of-step M/G speeds: from the step's start, or from mid-step in the mid-step variant
     # (the M/G1 speed also moves with the engine's, which starts at its node)
     tail = 0.5 * dt if opts.mid_step_speed else dt
     t = p.transmission
     wr2_next = s["omega_r2"] + s["omega_r2_dot"] * tail
-    ws1_next = ((t.R + t.S) * w_next - t.R * wr2_next) / t.S if opts.mid_step_speed else \
+    kinematic = opts.mid_step_speed or opts.mid_step_engine_speed
+    ws1_next = ((t.R + t.S) * w_next - t.R * wr2_next) / t.S if kinematic else \
         s["omega_s1"] + s["omega_s1_dot"] * dt
     P_batt = s["P_batt"]
     if opts.standstill_ke_rule:
@@ -485,6 +504,8 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
         s["viol_batt_power"] = (case != OFF2ON) & ((P_batt < b.P_min) | (P_batt > b.P_max))
     m1, e = p.mg1, p.engine
     viol = {k[5:]: np.asarray(s[k]) for k in s if k.startswith("viol_")}    # replaced below, never in place
+    if opts.mid_step_engine_speed:
+        viol.update(_end_point_violations(p, case, omega_ce, w_next, T_e, v0, ws1_next, s, viol))
     hard = np.ones(np.shape(P_batt), bool)
     for k in DDP_CONSTRAINTS:
         if k not in ("soc", "pack_power", "nonfinite"):
@@ -512,6 +533,28 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
         hard_feasible=hard, speed_margin=_where(np.isfinite(margin), margin, 0.0),
         miss_J=_where(np.isfinite(s["P_miss"]), s["P_miss"], 0.0) * dt,
     )
+
+
+def _end_point_violations(p: Params, case, omega_ce, w_next, T_e, v0, ws1_next, s: dict, viol: dict) -> dict:
+    """A step booked at its mid-step engine speed keeps its limits at both ends (formulation §7,
+    "Booking a step"): the engine's torque against its speed-dependent maximum and the engine
+    speed (a stop: at its start only), M/G1's speed and power (its torque is constant over such a
+    step, so its power is extreme at an end). The mid-step point's own checks stay."""
+    e, m1, t = p.engine, p.mg1, p.transmission
+    on = case == ON2ON
+    running0 = on | (case == ON2OFF)
+    with np.errstate(invalid="ignore"):
+        T_e = _where(on, T_e, 0.0)
+        torque = viol["engine_torque"] | (on & ((T_e > _polyval(e.max_torque_polynomial, omega_ce))
+                                                | (T_e > _polyval(e.max_torque_polynomial, w_next))))
+        ws1_0 = ((t.R + t.S) * omega_ce - t.R * (t.K * v0 / p.vehicle.R_tire)) / t.S
+        speed = running0 & ((omega_ce < e.omega_min) | (omega_ce > e.omega_max))
+        mg1_speed = viol["mg1_speed"] | (ws1_0 < m1.speed_min) | (ws1_0 > m1.speed_max)
+        power = viol["mg1_power"]
+        for w1 in (ws1_0, ws1_next):
+            P1 = s["T_mg1"] * w1
+            power = power | (P1 < m1.P_min) | (P1 > m1.P_max)
+    return {"engine_torque": torque, "engine_speed": speed, "mg1_speed": mg1_speed, "mg1_power": power}
 
 
 def ddp_soc_step(p: Params, soc, P_batt, start, dt: float, d_soc: float,

@@ -47,6 +47,14 @@ TERMS = f"""## Terms
   cycle asks for more wheel torque than M/G2 and the engine can give at any engine speed
   (formulation §6); the vehicle gets what they can give, and the rest of the cycle is driven
   and optimised normally. Only variants with trace miss allow it (in the FMU: `trace_miss`).
+- **Gap budget**: each headline gap (prediction - FMU) split by cause. The one-step model error
+  is what the DDP's model books for a step, from the FMU's own state and with the input the replay
+  applied, minus what the FMU did over that step; it is summed by step kind (trace miss, the pack
+  within one SOC mesh step of a limit, engine start, stop, steered engine-speed change, steady;
+  a step counts as the first that applies). **Closed loop** is the rest: the DDP's booking of its
+  own plan minus its one-step bookings along the FMU's path (the FMU not being where the plan
+  is). **Unattributed**: the total minus all parts (the FMU's own integration of the pack's
+  energy against the exact one the parts use; near zero).
 - **Fallback steps**: replay steps at which the FMU's state had no feasible continuation in the
   DDP, so the input of the nearest node (or engine speed) with one was used (formulation §9).
 """
@@ -184,6 +192,40 @@ def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path, g2g
     return names
 
 
+def _budget(r) -> dict:
+    b = r.get("gap_budget") if isinstance(r, dict) else r["gap_budget"]
+    if isinstance(b, str):
+        b = json.loads(b.replace("'", '"')) if b else {}
+    return b or {}
+
+
+def _budget_lines(df: pd.DataFrame, hi0: float, lo0: float) -> list[str]:
+    """The gap budget table: each headline gap of each (variant, mesh) split by cause."""
+    from ..validation.diagnostics import STEP_KINDS
+    if "gap_budget" not in df:
+        return []
+    parts = ("closed_loop",) + STEP_KINDS + ("unattributed",)
+    L = ["", "## Gap budget", "",
+         f"Each headline gap split by cause (terms below): charge-corrected fuel from SOC_0 = {lo0:g} in g, "
+         f"depletion from SOC_0 = {hi0:g} in SOC. Steps of each kind in brackets.", "",
+         "| variant | SOC pts | gap | total | closed loop | " + " | ".join(STEP_KINDS) + " | unattributed |",
+         "|---|---|---|" + "---|" * (len(parts) + 1)]
+    for r in df.to_dict("records"):
+        for s0, key, fmt in ((lo0, "cc_fuel_g", "+.2f"), (hi0, "depletion", "+.5f")):
+            if r["soc0"] != s0:
+                continue
+            b = _budget(r)
+            if not b or not r["ddp_feasible"]:
+                continue
+            g, n = b[key], b.get("steps", {})
+            cells = [f"{g['closed_loop']:{fmt}}"] + [f"{g[k]:{fmt}} ({n.get(k, 0)})" for k in STEP_KINDS] + \
+                    [f"{g['unattributed']:{fmt}}"]
+            label = "charge-corr. fuel (g)" if key == "cc_fuel_g" else "depletion"
+            L.append(f"| {r['variant']} | {r['soc_points']} | {label} from {s0:g} | {g['total']:{fmt}} | "
+                     + " | ".join(cells) + " |")
+    return L
+
+
 def _miss(r: dict) -> str:
     """Trace miss of one run: seconds and wheel energy, the prediction's and the FMU's."""
     ds, fs = r.get("ddp_trace_miss_s", 0.0), r.get("fmu_trace_miss_s", 0.0)
@@ -230,6 +272,7 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
         L.append(f"| {r['soc_points']} | {r['variant']} | {dd} | {r['depletion_fmu']:.4f} | {r['depletion_gap']} | "
                  f"{cd} | {r['cc_fuel_fmu_g']:.1f} | {r['cc_fuel_gap']} | {r['replay_in_h']} | "
                  f"{r['solve_s']:.1f}{' (cached)' if r['solve_cached'] else ''} |")
+    L += _budget_lines(df, hi0, lo0)
     nopath = [r for r in df.to_dict("records") if not r["ddp_feasible"]]
     if nopath:
         L += ["", "No feasible path, and why (the constraints the DDP's plan violates, with the cycle times):", ""]

@@ -1,9 +1,10 @@
-"""Where a gap comes from: the DDP's one-step predictions along the FMU's own trajectory.
+"""Where a gap comes from: the DDP's one-step bookings along the FMU's own trajectory.
 
 For every step of a replay, the DDP's model is applied to the input that was applied, from the
-FMU's actual SOC and either the engine-speed node the replay snapped to or the FMU's actual engine
-speed. Summing ``predicted - FMU`` separates the per-step model error (bookkeeping: the 1 s step,
-look-ups, artefacts) from the rest of the gap (the FMU being in other states than the DDP planned).
+FMU's actual SOC and the engine-speed state the policy evaluated it at. Summing ``booked - FMU``
+per step separates the one-step model error (the 1 s step, look-ups, artefacts) from the rest of
+the gap, the closed loop's: the FMU being in other states than the DDP planned, so that the DDP's
+own cost of the FMU's path differs from its cost of the plan (formulation §9, "Gap budget").
 """
 from __future__ import annotations
 
@@ -11,35 +12,89 @@ import numpy as np
 import pandas as pd
 
 from ..dp.problem import PHEVProblem
-from ..model.powertrain import ddp_mechanical_step, ddp_soc_step
+from ..model.battery import pack_energy_between
+from ..model.powertrain import OFF2ON, ON2OFF, ON2ON, ddp_mechanical_step, ddp_soc_step
+
+#: the step kinds a gap budget splits the one-step model error into, in the order a step is
+#: classified (the first that applies)
+STEP_KINDS = ("trace miss", "pack near a limit", "start", "stop", "speed change", "steady")
+
+
+def _booked(problem: PHEVProblem, replay: pd.DataFrame):
+    """The DDP's one-step booking of every replayed step from the FMU's state: (step, next SOC)."""
+    n = len(replay) - 1
+    node = replay["node_fmu"].to_numpy()[:n].astype(int) if "node_fmu" in replay else \
+        replay["node_w"].to_numpy()[:n].astype(int)
+    if problem.speed_steps:         # a steered input is relative to the node the policy used
+        node = replay["node_w"].to_numpy()[:n].astype(int)
+    u = replay["input"].to_numpy()[:n].astype(int)
+    case, T = problem.input_case[node, u], problem.input_torque[node, u]
+    w = problem.outer_grid.values[node]
+    if problem.interpolation == "soc+omega":     # that mode evaluates at the plant's own speed
+        w = np.where(node > 0, replay["omega_ce"].to_numpy()[:n], 0.0)
+    soc = replay["soc"].to_numpy()
+    cyc = problem.cycle
+    m = ddp_mechanical_step(problem.params, case, w, T, cyc.speed[:n], cyc.accel[:n], problem.dt, problem.options,
+                            omega_next=problem.steer_target(node, u))
+    nxt, _ = ddp_soc_step(problem.params, soc[:n], m.P_batt, m.start, problem.dt, problem.d_soc, problem.options)
+    return case, node, u, m, nxt
 
 
 def one_step_errors(problem: PHEVProblem, replay: pd.DataFrame) -> pd.DataFrame:
-    """Per step: the DDP's predicted SOC change and fuel minus the FMU's (``replay`` as written by
-    ``validate``: columns node_w, input, omega_ce, soc, fuel_g; one row per step plus the last)."""
+    """Per step: the DDP's booked SOC change and fuel minus the FMU's (``replay``: the closed-loop
+    replay's trajectory, one row per step plus the last)."""
     n = len(replay) - 1
-    iw = replay["node_w"].to_numpy()[:n].astype(int)
-    u = replay["input"].to_numpy()[:n].astype(int)
-    case, T = problem.input_case[iw, u], problem.input_torque[iw, u]
+    case, node, u, m, nxt = _booked(problem, replay)
     soc = replay["soc"].to_numpy()
-    cyc, p = problem.cycle, problem.params
-    out = {"t_s": replay["t_s"].to_numpy()[:n], "engine_on": iw > 0}
-    for label, w in (("node", problem.outer_grid.values[iw]),
-                     ("actual", np.where(iw > 0, replay["omega_ce"].to_numpy()[:n], 0.0))):
-        m = ddp_mechanical_step(p, case, w, T, cyc.speed[:n], cyc.accel[:n], problem.dt, problem.options,
-                                omega_next=problem.steer_target(iw, u))
-        nxt, _ = ddp_soc_step(p, soc[:n], m.P_batt, m.start, problem.dt, problem.d_soc, problem.options)
-        out[f"dsoc_err_{label}_w"] = (nxt - soc[:n]) - np.diff(soc)
-        out[f"fuel_err_{label}_w"] = m.fuel_g - np.diff(replay["fuel_g"].to_numpy())
-    return pd.DataFrame(out)
+    return pd.DataFrame({"t_s": replay["t_s"].to_numpy()[:n], "case": case, "engine_on": node > 0,
+                         "dsoc_err": (nxt - soc[:n]) - np.diff(soc),
+                         "fuel_err_g": m.fuel_g - np.diff(replay["fuel_g"].to_numpy())})
 
 
-def summarize(errors: pd.DataFrame) -> dict:
-    on = errors["engine_on"].to_numpy()
-    return {
-        "soc_err_engine_on": float(errors["dsoc_err_node_w"][on].sum()),
-        "soc_err_engine_off": float(errors["dsoc_err_node_w"][~on].sum()),
-        "soc_err_actual_w_engine_on": float(errors["dsoc_err_actual_w"][on].sum()),
-        "fuel_err_g": float(errors["fuel_err_node_w"].sum()),
-        "engine_on_steps": int(on.sum()),
-    }
+def step_kinds(problem: PHEVProblem, replay: pd.DataFrame) -> np.ndarray:
+    """Each replayed step's kind (:data:`STEP_KINDS`)."""
+    n = len(replay) - 1
+    case, node, u, m, _ = _booked(problem, replay)
+    b = problem.params.battery
+    soc = replay["soc"].to_numpy()
+    near = problem.d_soc
+    s0, s1 = soc[:n], soc[1:]
+    pack = (np.minimum(s0, s1) < b.SOC_min + near) | (np.maximum(s0, s1) > b.SOC_max - near)
+    fmu_miss = np.diff(replay["trace_miss_J"].to_numpy()) > 0 if "trace_miss_J" in replay else np.zeros(n, bool)
+    miss = (np.asarray(m.miss_J) > 0) | fmu_miss
+    moved = (case == ON2ON) & (problem._dnode[u] != 0) if problem.speed_steps else np.zeros(n, bool)
+    kinds = np.select([miss, pack, case == OFF2ON, case == ON2OFF, moved], list(STEP_KINDS[:5]), STEP_KINDS[5])
+    return np.asarray(kinds, dtype=object)
+
+
+def gap_budget(problem: PHEVProblem, replay: pd.DataFrame, plan_soc_depletion: float, plan_cc_fuel_g: float,
+               fmu_cc_fuel_g: float, g_per_J: float) -> dict:
+    """Split a replay's two headline gaps (prediction - FMU) into their causes.
+
+    ``cc_fuel_g`` (charge-corrected fuel, g; ``g_per_J`` converts pack energy to fuel) and
+    ``depletion`` (SOC), each a dict: ``total`` (the gap the report states), ``closed_loop`` (the
+    DDP's own booking of the plan minus its one-step bookings along the FMU's path), one entry per
+    step kind (the one-step model error, booked - FMU, on the steps of that kind), and
+    ``unattributed`` (total minus the parts: the FMU's own pack-energy integration against the
+    exact integral of V_oc over SOC, which the one-step parts use; near zero). ``steps``: how
+    many steps of each kind.
+    """
+    n = len(replay) - 1
+    _, _, _, m, nxt = _booked(problem, replay)
+    b = problem.params.battery
+    soc = replay["soc"].to_numpy()
+    fuel_fmu = np.diff(replay["fuel_g"].to_numpy())
+    kinds = step_kinds(problem, replay)
+    booked_cc = np.asarray(m.fuel_g) + g_per_J * pack_energy_between(b, soc[:n], nxt)
+    err_cc = (np.asarray(m.fuel_g) - fuel_fmu) + g_per_J * pack_energy_between(b, soc[1:], nxt)
+    err_soc = soc[1:] - nxt                        # booked depletion minus the FMU's, per step
+    plan_total_soc = plan_soc_depletion - (soc[0] - soc[-1])
+    out = {}
+    for name, err, closed, total in (
+            ("cc_fuel_g", err_cc, plan_cc_fuel_g - float(booked_cc.sum()), plan_cc_fuel_g - fmu_cc_fuel_g),
+            ("depletion", err_soc, plan_soc_depletion - float(np.sum(soc[:n] - nxt)), plan_total_soc)):
+        parts = {k: float(err[kinds == k].sum()) for k in STEP_KINDS}
+        out[name] = {"total": float(total), "closed_loop": float(closed), **parts,
+                     "unattributed": float(total - closed - sum(parts.values()))}
+    out["steps"] = {k: int(np.sum(kinds == k)) for k in STEP_KINDS}
+    return out

@@ -18,11 +18,10 @@ continuation, is the choice at the nearest engine-speed node that has one, engin
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
-from scipy.integrate import quad
 
 from ddp import Solution
 
@@ -31,6 +30,8 @@ from ..dp.policy import InterpolatedPolicy, forward_interpolated
 from ..dp.problem import PHEVProblem
 from ..fmu.run import FmuRunner
 from ..fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR
+from ..model.battery import pack_energy_between
+from .diagnostics import gap_budget
 
 #: Engine-to-pack efficiency for the charge correction: fuel energy (LHV) to pack chemical energy
 #: (engine ~35% x generator, inverter and charging ~85%), in the spirit of SAE J1711.
@@ -40,9 +41,7 @@ LHV_J_PER_G = 44.4e3   # thesis C.3: LHV = 44.4 (MJ/kg)
 
 def pack_energy_J(problem: PHEVProblem, soc_from: float, soc_to: float) -> float:
     """Chemical energy drawn from the pack between two SOCs, ``Q_pack * int V_oc dSOC``."""
-    b = problem.params.battery
-    val, _ = quad(lambda s: np.interp(s, b.voc_map.x, b.voc_map.z), soc_to, soc_from, limit=200)
-    return b.Q_pack * val
+    return float(pack_energy_between(problem.params.battery, soc_from, soc_to))
 
 
 def charge_corrected_fuel_g(fuel_g: float, e_pack_J: float) -> float:
@@ -92,6 +91,7 @@ class ReplaySummary:
     ddp_trace_miss_kJ: float = 0.0
     fmu_trace_miss_s: float = 0.0
     fmu_trace_miss_kJ: float = 0.0
+    gap_budget: dict = field(default_factory=dict)   # the headline gaps split by cause (diagnostics.gap_budget)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -213,7 +213,7 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
             u = int(sol.policy[k, i_w_cmd * n_s + i_s_cmd])
         engine_cmd, T, w_cmd = input_command(problem, i_w_cmd, u)
         rows.append({"t_s": k * problem.dt, "v_mps": cyc.speed[k], "soc": s, "omega_ce": w,
-                     "engine_state": out["engine_state"], "node_w": i_w_cmd if steer else i_w, "node_s": i_s,
+                     "engine_state": out["engine_state"], "node_w": i_w_cmd if steer else i_w, "node_fmu": i_w, "node_s": i_s,
                      "input": u, "engine_cmd": engine_cmd, "T_e_cmd": T, "omega_ce_cmd": w_cmd, "fallback": reason,
                      "fuel_g": out["fuel_mass"], "P_batt": out["P_batt"], "feasible": out["feasible"],
                      "trace_miss_J": out.get("trace_miss_energy", 0.0)})
@@ -259,5 +259,7 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         ddp_trace_miss_s=ddp_sum.trace_miss_s, ddp_trace_miss_kJ=ddp_sum.trace_miss_kJ,
         fmu_trace_miss_s=float(out.get("trace_miss_time", 0.0)),
         fmu_trace_miss_kJ=float(out.get("trace_miss_energy", 0.0)) / 1e3,
+        gap_budget=gap_budget(problem, traj, ddp_sum.soc_depletion, ddp_cc, fmu_cc,
+                              1.0 / (ENGINE_TO_PACK_EFFICIENCY * LHV_J_PER_G)),
     )
     return ReplayResult(traj, ddp_df, summary)

@@ -32,7 +32,7 @@ H_CONVERGENCE_FUEL = 0.01
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
 #: bump when a replay's numbers may change without the FMU or the solution changing
-REPLAY_VERSION = 1
+REPLAY_VERSION = 2
 
 
 @dataclass(frozen=True)
