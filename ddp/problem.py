@@ -100,6 +100,13 @@ class SeparableProblem(Protocol):
         """Level at the last sample per state (``<= 0``: feasible), shape ``(n1 * n2,)``."""
         ...
 
+    # -- optional -------------------------------------------------------------------------------
+    # inner_shift_bounds(aux (n1, n_u, n_aux), tab) -> (dlo, dhi), each (n1, n_u): bounds of
+    # ``x2_next - x2`` for each (outer node, input) over every inner node whose transition is
+    # possible (``ok``). With them (and a uniform inner grid) the numba kernels bound a state's
+    # total by the part of the next row it can reach, not the whole row: the same result, fewer
+    # evaluations. check_problem checks that they hold.
+
 
 class ProblemError(ValueError):
     """A problem does not meet the :class:`SeparableProblem` contract; the message says where."""
@@ -162,6 +169,17 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                 raise ProblemError(f"inner_numpy and inner_numba disagree at step {k}, node {i1}, input {u}, "
                                    f"inner node {bad}: {x_np[bad]!r}/{bool(ok_np[bad])} against "
                                    f"{x_nb[bad]!r}/{bool(ok_nb[bad])}")
+            shift = getattr(problem, "inner_shift_bounds", None)
+            if shift is not None:
+                dlo, dhi = shift(np.asarray(st.aux, dtype=np.float64), tab)
+                if np.shape(dlo) != (n1, nu) or np.shape(dhi) != (n1, nu):
+                    raise ProblemError(f"problem.inner_shift_bounds at step {k}: expected two arrays of shape {(n1, nu)}")
+                ok_np = np.asarray(ok_np, bool)
+                d = np.asarray(x_np) - x2
+                if (ok_np & ((d < dlo[i1, u]) | (d > dhi[i1, u]))).any():
+                    bad = int(np.flatnonzero(ok_np & ((d < dlo[i1, u]) | (d > dhi[i1, u])))[0])
+                    raise ProblemError(f"problem.inner_shift_bounds at step {k}, node {i1}, input {u}: the step "
+                                       f"{d[bad]!r} at inner node {bad} is outside [{dlo[i1, u]!r}, {dhi[i1, u]!r}]")
             if level:
                 x_np, ok_np, g_np = problem.inner_numpy_level(aux[None, :], x2, tab)
                 x_nb, ok_nb, g_nb = np.empty(n2), np.empty(n2, np.bool_), np.empty(n2)

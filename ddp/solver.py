@@ -22,6 +22,13 @@ def _rss_peak_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
+def _inner_shift(problem, stage, tab):
+    """The problem's bounds of each input's inner step at this stage (an optional hook of
+    :class:`~ddp.problem.SeparableProblem`), or None."""
+    hook = getattr(problem, "inner_shift_bounds", None)
+    return None if hook is None else hook(stage.aux, tab)
+
+
 def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba",
           memory_budget: int | None = None, store_all_c2g: bool = False, progress: bool = False,
           store_feasible: bool = False) -> Solution:
@@ -105,7 +112,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             else:
                 from .engines.numba_engine import step_numba_level
                 evaluated += step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
-                                              out, out_L, pol_k)
+                                              out, out_L, pol_k, shift=_inner_shift(problem, stage, tab))
             level, out_L = out_L, level
         elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):
@@ -113,7 +120,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
                 step_numpy(stage, problem.inner_grid, problem.inner_numpy, tab, c2g, penalty, lo, hi, out, pol_k)
         else:
             from .engines.numba_engine import step_numba
-            evaluated += step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k)
+            evaluated += step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k,
+                                    shift=_inner_shift(problem, stage, tab))
         tc = time.perf_counter()
         t_stage += tb - ta
         t_kernel += tc - tb

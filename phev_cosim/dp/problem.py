@@ -8,6 +8,7 @@ SOC node (:func:`inner_numpy` and its numba twin in :mod:`phev_cosim.dp.pack_ker
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -29,6 +30,7 @@ NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B
 CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
 LEVEL_SET_VERSION = 3        # the same for the interpolating DDP only
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
+ROW_CACHE = 8192             # single-state rows kept (about 30 kB each)
 #: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
 #: 3700 times the fuel that a kJ at the wheels could save, so that the DDP first misses as little
 #: wheel energy as it can and only then minimises fuel
@@ -132,6 +134,36 @@ def _pack_next(aux, soc, tab):
     return nxt, deliv, lo, hi
 
 
+def inner_shift_bounds(aux, tab) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds ``(dlo, dhi)`` of ``SOC_next - SOC`` per (engine-speed node, input) over every SOC
+    node where the power is deliverable (the optional ``ddp`` hook that lets its kernels bound a
+    node's total by the part of the next row it can reach).
+
+    The pack current of a fixed power is monotone in ``V_oc`` (falling for a discharge, rising
+    for a charge) and rising in ``R`` (formulation §5), so its extremes over the SOC nodes lie at
+    the corners of the box of their ``V_oc`` and ``R``; where a corner cannot deliver the power,
+    the current is at most ``V_oc / 2R``. A forced start drop caps the step at ``-drop``. The
+    bounds are widened by far more than the rounding of the pack's arithmetic.
+    """
+    P, drop = aux[..., 0], aux[..., 1]
+    voc, rdis, rch, dtq = tab[:, 0], tab[:, 1], tab[:, 2], float(tab[0, 3])
+    vmin, vmax = float(voc.min()), float(voc.max())
+    dis = P > 0
+    r_lo = np.where(dis, rdis.min(), rch.min())
+    r_hi = np.where(dis, rdis.max(), rch.max())
+    with np.errstate(invalid="ignore", divide="ignore"):
+        i_lo = pack_current(np.where(dis, vmax, vmin), r_lo, P)
+        i_hi = pack_current(np.where(dis, vmin, vmax), r_hi, P)
+        i_hi = np.where(np.isnan(i_hi), vmax / (2.0 * r_lo), i_hi)
+        i_lo = np.where(np.isnan(i_lo), 0.0, i_lo)
+    dlo, dhi = -i_hi * dtq, -i_lo * dtq
+    dropped = drop > 0
+    dlo = np.where(dropped, np.minimum(dlo, -drop), dlo)
+    dhi = np.where(dropped, np.minimum(dhi, -drop), dhi)
+    pad = 1e-12 + 1e-9 * np.maximum(np.abs(dlo), np.abs(dhi))
+    return dlo - pad, dhi + pad
+
+
 def inner_numpy(aux, soc, tab):
     """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``pack_row``)."""
     nxt, deliv, lo, hi = _pack_next(aux, soc, tab)
@@ -196,6 +228,7 @@ class PHEVProblem:
         self._omega = np.broadcast_to(self.outer_grid.values[:, None], self.input_case.shape)
         self._accel = cycle.accel
         self._chunk = None
+        self._rows: OrderedDict = OrderedDict()     # mechanical_row's recent rows
 
     def step_cost(self, fuel_g, miss_J):
         """A step's cost (gal): its fuel, plus the trace-miss charge on wheel energy not delivered."""
@@ -210,6 +243,7 @@ class PHEVProblem:
 
     # -- ddp.SeparableProblem --------------------------------------------------------------
     inner_numpy = staticmethod(inner_numpy)
+    inner_shift_bounds = staticmethod(inner_shift_bounds)
 
     @property
     def level_set(self) -> bool:
@@ -322,11 +356,23 @@ class PHEVProblem:
 
     def mechanical_row(self, k: int, omega: float, on: bool, signals: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
         """The SOC-free step ``k`` from one state (engine ``on`` at ``omega``, else off), every
-        input: arrays of shape ``(n_inputs,)``, as the rows of :meth:`mechanical_blocks`."""
+        input: arrays of shape ``(n_inputs,)``, as the rows of :meth:`mechanical_blocks`
+        (read-only: a prediction and its replays ask for the same rows, which are kept)."""
+        key = (int(k), float(omega), bool(on), tuple(signals))
+        hit = self._rows.get(key)
+        if hit is not None:
+            self._rows.move_to_end(key)
+            return hit
         v = np.array([[[self.cycle.speed[k]]]])
         a = np.array([[[self._accel[k]]]])
         out = self.mechanical_blocks(v, a, np.array([[omega]]) if on else None, not on, signals)
-        return {name: arr[0, 0] for name, arr in out.items()}
+        row = {name: arr[0, 0] for name, arr in out.items()}
+        for arr in row.values():
+            arr.flags.writeable = False
+        self._rows[key] = row
+        if len(self._rows) > ROW_CACHE:
+            self._rows.popitem(last=False)
+        return row
 
     def stage(self, k: int) -> Stage:
         # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical
