@@ -106,6 +106,9 @@ class SeparableProblem(Protocol):
     # possible (``ok``). With them (and a uniform inner grid) the numba kernels bound a state's
     # total by the part of the next row it can reach, not the whole row: the same result, fewer
     # evaluations. check_problem checks that they hold.
+    # inner_level_floor() -> (n2,): with level_set, a level that no input can go below at each
+    # inner node (``g >= floor``, e.g. a state already outside its limits); it lets the kernel
+    # leave such a node once an input has reached it.
 
 
 class ProblemError(ValueError):
@@ -182,6 +185,10 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                                        f"{d[bad]!r} at inner node {bad} is outside [{dlo[i1, u]!r}, {dhi[i1, u]!r}]")
             if level:
                 x_np, ok_np, g_np = problem.inner_numpy_level(aux[None, :], x2, tab)
+                fl = getattr(problem, "inner_level_floor", None)
+                if fl is not None and (np.asarray(g_np) < np.asarray(fl())).any():
+                    raise ProblemError(f"problem.inner_level_floor: above inner_numpy_level's g at step {k}, "
+                                       f"node {i1}, input {u}")
                 x_nb, ok_nb, g_nb = np.empty(n2), np.empty(n2, np.bool_), np.empty(n2)
                 problem.inner_numba_level(aux, x2, np.ascontiguousarray(tab.T), 0, n2, x_nb, ok_nb, g_nb)
                 if not (np.array_equal(x_np, x_nb) and np.array_equal(np.asarray(ok_np, bool), ok_nb)

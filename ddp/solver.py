@@ -82,6 +82,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         if level.shape != (n_states,):
             raise ValueError(f"terminal_level: expected shape {(n_states,)}, got {level.shape}")
         out_L = np.empty(n_states, np.float64)
+        hook = getattr(problem, "inner_level_floor", None)
+        level_floor = None if hook is None else np.asarray(hook(), dtype=np.float64)
         level_all = StepStore(N + 1, n1, n2, "level16") if store_all_c2g else None
         if level_all is not None:
             level_all.put(N, level)
@@ -112,7 +114,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             else:
                 from .engines.numba_engine import step_numba_level
                 evaluated += step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
-                                              out, out_L, pol_k, shift=_inner_shift(problem, stage, tab))
+                                              out, out_L, pol_k, shift=_inner_shift(problem, stage, tab),
+                                              floor=level_floor)
             level, out_L = out_L, level
         elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):

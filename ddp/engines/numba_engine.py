@@ -154,14 +154,16 @@ def step_numba(stage, inner_grid, inner_row, tab, c2g_next, penalty, out_c2g, ou
     return int(evals.sum())
 
 
-def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J, out_L, out_pol, shift=None) -> int:
+def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J, out_L, out_pol, shift=None,
+                     floor=None) -> int:
     """One level-set backward step over all states: write ``J``, ``L`` and the arg-min; return
     how many (state, input) pairs were evaluated."""
     kernel = make_level_kernel(inner_level)
     evals = np.zeros(stage.cost.shape[0], np.int64)
     w1 = stage.next1_w if stage.next1_w is not None else np.zeros(stage.cost.shape)
     g1 = stage.level1 if stage.level1 is not None else np.full(stage.cost.shape, -np.inf)
+    fl = np.full(len(inner_grid), -np.inf) if floor is None else np.ascontiguousarray(floor, dtype=np.float64)
     kernel(stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), w1, g1, stage.aux,
-           *_shift(stage, inner_grid, shift), inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
+           *_shift(stage, inner_grid, shift), fl, inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
            inner_grid.x0, inner_grid.dx if inner_grid.dx else 1.0, _threads(), out_J, out_L, out_pol, evals)
     return int(evals.sum())

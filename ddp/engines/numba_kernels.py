@@ -183,7 +183,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, dlo, dhi, local, x2vals, tab, 
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local, x2vals, tab, J_next, L_next,
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local, floor2, x2vals, tab, J_next, L_next,
            uniform, x0, dx, nt, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
@@ -202,8 +202,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
     the nodes it may still change, and comparisons are lexicographic with the input index, so
     the result equals the in-order choice of :func:`ddp.interp.better`, ties to the lowest input.
     With ``local``, as in :func:`nearest_kernel`, the same two bounds are taken per node over
-    the run of the next row(s) it can reach, with the row's margin, and an input is evaluated
-    only on the nodes whose local bounds say it may still change them.
+    the run of the next row(s) it can reach, with the row's margin, the level bound also at
+    least ``floor2`` (a level no input can go below at that inner node: a state already outside
+    its limits), and an input is evaluated only on the nodes it may still change, ties to the
+    lower input included: a node whose level is its floor is then left after a few inputs.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -320,8 +322,12 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
                                 mL = min(mL, _range_min(tL, log2, r1 + 1, ja, jb) - marL[r1 + 1])
                                 mJ = min(mJ, _range_min(tJ, log2, r1 + 1, ja, jb) - marJ[r1 + 1])
                             lli = g1 if g1 > mL else mL
+                            lli = lli if lli > floor2[a] else floor2[a]
                             lji = c + mJ
-                            if (bl[a] > 0.0 and lli <= bl[a]) or (lli <= 0.0 and lji <= bj[a]):
+                            if bl[a] > 0.0:
+                                if lli < bl[a] or (lli == bl[a] and u < arg[a]):
+                                    break
+                            elif lli <= 0.0 and (lji < bj[a] or (lji == bj[a] and u < arg[a])):
                                 break
                             a += 1
                         if a == b0:
@@ -335,8 +341,12 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
                                 mL = min(mL, _range_min(tL, log2, r1 + 1, ja, jb) - marL[r1 + 1])
                                 mJ = min(mJ, _range_min(tJ, log2, r1 + 1, ja, jb) - marJ[r1 + 1])
                             lli = g1 if g1 > mL else mL
+                            lli = lli if lli > floor2[b] else floor2[b]
                             lji = c + mJ
-                            if not ((bl[b] > 0.0 and lli <= bl[b]) or (lli <= 0.0 and lji <= bj[b])):
+                            if bl[b] > 0.0:
+                                if not (lli < bl[b] or (lli == bl[b] and u < arg[b])):
+                                    break
+                            elif not (lli <= 0.0 and (lji < bj[b] or (lji == bj[b] and u < arg[b]))):
                                 break
                             b += 1
                     else:

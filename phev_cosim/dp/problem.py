@@ -277,6 +277,13 @@ class PHEVProblem:
         from .pack_kernels import pack_level
         return pack_level
 
+    def inner_level_floor(self) -> np.ndarray:
+        """A level no input goes below at each SOC node (the ``ddp`` hook): its own SOC-limit
+        violation, which the pack's level ``g`` includes whatever the input."""
+        b = self.params.battery
+        s = self.inner_grid.values
+        return np.maximum(b.SOC_min - s, s - b.SOC_max)
+
     def terminal_level(self) -> np.ndarray:
         """Level at the last sample (:mod:`ddp.interp`): the SOC-limit violation of each node."""
         b = self.params.battery
