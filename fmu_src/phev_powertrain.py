@@ -9,21 +9,30 @@ host. So an unknown value reference or a wrong type is answered with a logged er
 logStatusError) and neutral values (NaN, 0, False, ""), a fixed parameter set after
 initialization is ignored with a logged error, and a doStep that FMI 2.0 forbids (before
 initialization, after terminate, at a communication point that is not the current time, longer
-than ``max_step``) returns discard with a logged error. docs/fmu.md says what the C layer still
-does that the slave cannot change (a second fmi2FreeInstance).
+than ``MAX_STEP`` or than the simulator's work bound, at a NaN time) returns discard with a logged
+error. A saved state that cannot be restored (damaged bytes, another build's state) is refused
+with a logged error and leaves the FMU as after fmi2Error: unchanged, refusing doStep until a
+valid state is set or it is reset; the C layer offers no fmi2Error to Python code without
+fmi2Fatal. Re-initialization while stepping is ignored with a logged error. docs/fmu.md says
+what the C layer still does that the slave cannot change (a second fmi2FreeInstance).
 """
+import json
+import math
 import os
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-from phev_cosim.fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR, PowertrainSimulator, StepError
+from phev_cosim.fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR, PowertrainSimulator, StateError, StepError
 from phev_cosim.model.params import load_params
 from phev_cosim.model.powertrain import CONSTRAINTS
 
 _NEUTRAL = {Real: float("nan"), Integer: 0, Boolean: False, String: ""}
 #: the longest communication step accepted (s): a longer one is refused, not run for minutes
 MAX_STEP = 3600.0
+#: the key a state that could not be read carries instead of the FMU's variables
+_UNREADABLE = "_unreadable_state"
+_PHASES = ("instantiated", "initialization", "stepping", "terminated", "failed")
 
 
 class PhevPowertrain(Fmi2Slave):
@@ -53,6 +62,7 @@ class PhevPowertrain(Fmi2Slave):
         self.trace_miss = False
         self._t0 = 0.0
         self._phase = "instantiated"        # -> "initialization" -> "stepping" -> "terminated"
+        self._state_refused = ""            # why the last setFMUstate was refused ("" if it was not)
         self._fixed: set[int] = set()
         self._sim = PowertrainSimulator(self._params, log=self._log_violation)
         self._sim.reset(self.soc0)
@@ -127,6 +137,7 @@ class PhevPowertrain(Fmi2Slave):
                                  getter=lambda: float(st().trace_miss_J)))
         self._fixed = {vr for vr, v in self.vars.items() if v.variability == Fmi2Variability.fixed}
 
+    # -- saved states: checked in full before anything changes --------------------------------
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         state["_t0"] = self._t0
@@ -135,10 +146,55 @@ class PhevPowertrain(Fmi2Slave):
         return state
 
     def _set_fmu_state(self, state):
-        state = dict(state)
-        sim = state.pop("_simulator")
-        super()._set_fmu_state(state)
-        self._sim.load_dict(sim)
+        try:
+            values, t0, phase, sim = self._checked_state(state)
+        except Exception as e:              # anything: an exception here would be fmi2Fatal (module docstring)
+            self._state_refused = str(e)
+            self._refuse(f"setFMUstate refused: {e}; the FMU is unchanged and refuses doStep until a valid "
+                         f"state is set or it is reset")
+            return
+        for var, value in values:
+            var.setter(value)
+        self._t0, self._phase, self._sim, self._state_refused = t0, phase, sim, ""
+
+    def _checked_state(self, state):
+        """The variables, start time, phase and simulator of ``state``, or StateError saying why not."""
+        if not isinstance(state, dict):
+            raise StateError(f"not a state of this FMU (a {type(state).__name__})")
+        if _UNREADABLE in state:
+            raise StateError(f"the serialized state could not be read ({state[_UNREADABLE]})")
+        missing = [k for k in ("_t0", "_phase", "_simulator") if k not in state]
+        if missing:
+            raise StateError(f"not a state of this build of the FMU (no {', '.join(missing)})")
+        by_name = {v.name: v for v in self.vars.values()}
+        values = []
+        for name, value in state.items():
+            if name in ("_t0", "_phase", "_simulator"):
+                continue
+            var = by_name.get(name)
+            if var is None:
+                raise StateError(f"not a state of this build of the FMU (unknown variable {name!r})")
+            if var.setter is None:
+                continue                          # outputs follow from the simulator's state
+            want = {Real: (int, float), Integer: (int,), Boolean: (bool,), String: (str,)}[type(var)]
+            if not isinstance(value, want) or (isinstance(value, bool) and type(var) in (Real, Integer)):
+                raise StateError(f"variable {name} = {value!r}: expected a {type(var).__name__}")
+            values.append((var, value))
+        t0, phase = state["_t0"], state["_phase"]
+        if isinstance(t0, bool) or not isinstance(t0, (int, float)) or not math.isfinite(t0) or phase not in _PHASES:
+            raise StateError(f"start time {t0!r} or phase {phase!r} unusable")
+        sim = PowertrainSimulator(self._params, log=self._log_violation)
+        sim.load_dict(state["_simulator"])
+        return values, float(t0), phase, sim
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        # never raises: an exception here is fmi2Fatal and drops the C layer's references
+        try:
+            out = json.loads(bytes(state).decode("utf-8"))
+        except Exception as e:
+            return {_UNREADABLE: f"{type(e).__name__}: {str(e)[:120]}"}
+        return out if isinstance(out, dict) else {_UNREADABLE: f"a JSON {type(out).__name__}, not an object"}
 
     def _log_violation(self, msg: str) -> None:
         self.log(msg, Fmi2Status.warning, "logStatusWarning")
@@ -206,12 +262,28 @@ class PhevPowertrain(Fmi2Slave):
 
     # -- the FMI phases ---------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._t0 = float(start_time or 0.0)
+        if self._phase != "instantiated":
+            self._refuse(f"setupExperiment refused: called while {self._phase} (only after instantiation or "
+                         f"reset); ignored")
+            return
+        t0 = float(start_time or 0.0)
+        if not math.isfinite(t0):
+            self._refuse(f"setupExperiment: start time {t0!r} is not finite; 0 s used")
+            t0 = 0.0
+        self._t0 = t0
 
     def enter_initialization_mode(self):
+        if self._phase != "instantiated":
+            self._refuse(f"enterInitializationMode refused: called while {self._phase} (only after "
+                         f"instantiation or reset); ignored")
+            return
         self._phase = "initialization"
 
     def exit_initialization_mode(self):
+        if self._phase != "initialization":
+            self._refuse(f"exitInitializationMode refused: called while {self._phase}, not in initialization "
+                         f"mode; ignored")
+            return
         try:
             self._init_sim()
         except StepError as e:
@@ -230,8 +302,12 @@ class PhevPowertrain(Fmi2Slave):
                    "failed": "after a failed initialization (see the error logged then)"}.get(self._phase, self._phase)
             self._refuse(f"doStep at t = {current_time:g} s refused: called {why}")
             return False
+        if self._state_refused:
+            self._refuse(f"doStep at t = {current_time:g} s refused: the last setFMUstate was refused "
+                         f"({self._state_refused}); set a valid state or reset")
+            return False
         now = self._sim.state.t
-        if abs(float(current_time) - now) > 1e-9 * max(1.0, abs(now)):
+        if not math.isfinite(float(current_time)) or abs(float(current_time) - now) > 1e-9 * max(1.0, abs(now)):
             self._refuse(f"doStep refused: currentCommunicationPoint {current_time!r} s is not the FMU's time "
                          f"{now!r} s (FMI 2.0 requires them to be equal)")
             return False

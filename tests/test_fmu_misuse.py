@@ -1,7 +1,13 @@
 """The FMU under FMI calls that FMI 2.0 forbids: each in a child process driven by FMPy's low-level
 API, so that a crash of the host fails the test, not the suite. The FMU must refuse (doStep:
 discard) or ignore (a value access pythonfmu's C layer cannot fail without crashing later), log
-an error naming what was wrong, and keep the host alive and the FMU usable."""
+an error naming what was wrong, and keep the host alive and the FMU usable.
+
+A saved state it cannot restore (random bytes, a truncated serialization, a state without the
+simulator as from an older build, a value of the wrong type) is refused a dozen times in a row:
+pythonfmu's C layer releases its references to the slave on every Python exception, so it was
+the third or fourth such call that segfaulted. After a refused state, doStep is refused until a
+valid state is set (what fmi2Error means in FMI 2.0)."""
 import subprocess
 import sys
 import textwrap
@@ -26,6 +32,8 @@ PROBE = textwrap.dedent('''
             return "ok"
         except FMICallException as e:
             return f"status {e.status}"
+
+    then_t, then_step = 0.0, 1.0
 
     def init():
         f.setupExperiment(startTime=0)
@@ -54,9 +62,50 @@ PROBE = textwrap.dedent('''
         init()
         f.terminate()
         print(status(lambda: f.doStep(0.0, 1.0)))
+    elif what == "nan_time":
+        init()
+        print(status(lambda: f.doStep(float("nan"), 1.0)))
+    elif what == "long_work":           # 3600 s at h = 1e-6 s: 3.6e9 internal steps, days of work
+        f.setupExperiment(startTime=0)
+        f.enterInitializationMode()
+        f.setReal([vr["h"]], [1e-6])
+        f.exitInitializationMode()
+        print(status(lambda: f.doStep(0.0, 3600.0)))
+        then_step = 0.01                 # 1e4 internal steps: accepted
+    elif what == "reinit":              # a second initialization while stepping
+        init()
+        f.setReal([vr["v"]], [5.0])
+        assert status(lambda: f.doStep(0.0, 1.0)) == "ok"
+        d1 = f.getReal([vr["distance"]])[0]
+        f.setupExperiment(startTime=7.0)
+        f.enterInitializationMode()
+        f.setReal([vr["soc0"]], [0.3])
+        f.exitInitializationMode()
+        print("kept", d1 == f.getReal([vr["distance"]])[0] == 5.0, f.getReal([vr["soc0"]])[0])
+        then_t = 1.0                     # the FMU's own time goes on
+    elif what in ("garbage_state", "truncated_state", "state_without_simulator", "foreign_state"):
+        import json
+        init()
+        f.setReal([vr["v"]], [5.0])
+        f.doStep(0.0, 1.0)
+        good = f.getFMUstate()
+        blob = bytes(f.serializeFMUstate(good))
+        d = json.loads(blob)
+        bad = {"garbage_state": bytes(range(256)) * 3, "truncated_state": blob[: len(blob) // 2],
+               "state_without_simulator": json.dumps({k: v for k, v in d.items() if k != "_simulator"}).encode(),
+               "foreign_state": json.dumps({**d, "_simulator": {**d["_simulator"], "state": {**d["_simulator"]["state"], "soc": "high"}}}).encode(),
+               }[what]
+        for _ in range(12):                # pythonfmu's own layer crashed the host on the 3rd or 4th
+            st = f.deSerializeFMUstate(bad)
+            f.setFMUstate(st)
+            f.freeFMUstate(st)
+        print("after", status(lambda: f.doStep(1.0, 1.0)))   # refused: the FMU is not where asked
+        f.setFMUstate(good)                # a valid state clears it
+        f.freeFMUstate(good)
+        then_t = 1.0
     if what != "step_before_init":
         f.setReal([vr["v"]], [5.0])
-        print("then", status(lambda: f.doStep(0.0, 1.0)) if what not in ("after_terminate",) else "terminated")
+        print("then", status(lambda: f.doStep(then_t, then_step)) if what not in ("after_terminate",) else "terminated")
     print("alive")
 ''')
 
@@ -68,6 +117,13 @@ PROBE = textwrap.dedent('''
     ("wrong_time", "status 2", "currentCommunicationPoint 5.0 s is not the FMU's time 0.0 s"),
     ("huge_step", "status 2", "step size 1000000.0 s exceeds the maximum 3600 s"),
     ("after_terminate", "status 2", "called after terminate"),
+    ("nan_time", "status 2", "currentCommunicationPoint nan s is not the FMU's time 0.0 s"),
+    ("long_work", "status 2", "more than the 200,000 allowed per communication step"),
+    ("reinit", "kept True 0.8", "enterInitializationMode refused: called while stepping"),
+    ("garbage_state", "after status 2", "setFMUstate refused: the serialized state could not be read"),
+    ("truncated_state", "after status 2", "setFMUstate refused: the serialized state could not be read"),
+    ("state_without_simulator", "after status 2", "not a state of this build of the FMU (no _simulator)"),
+    ("foreign_state", "after status 2", "setFMUstate refused: soc = 'high': expected a number"),
 ])
 def test_misuse_is_refused_and_the_host_survives(fmu_path, tmp_path, what, expect, log):
     probe = tmp_path / "probe.py"

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -57,6 +57,11 @@ INTEGRATORS = ("heun", "euler")
 #: the FMU's defaults: Heun at 0.1 s is 50x more accurate in SOC than Euler at 0.01 s (docs/fmu.md)
 DEFAULT_INTEGRATOR = "heun"
 DEFAULT_H = 0.1
+#: the internal steps accepted (s), the one range the simulator, the FMU and the CLI check
+H_RANGE = (1e-6, 10.0)
+#: the most internal steps one communication step may take (step / h, rounded up): a longer
+#: one is refused rather than run for hours (3600 s at the default h is 36,000)
+MAX_INTERNAL_STEPS = 200_000
 #: how a running engine's speed is set: by the power balance (the thesis's ON2ON, the default) or
 #: by a command that M/G1 follows (formulation §4, "Steered engine speed")
 SPEED_CONTROLS = ("drift", "command")
@@ -64,6 +69,16 @@ SPEED_CONTROLS = ("drift", "command")
 
 class StepError(ValueError):
     """A communication step cannot be taken (bad input); the message says why."""
+
+
+class StateError(ValueError):
+    """A saved state cannot be restored (damaged, or of another build); the message says why."""
+
+
+def _number(v, name) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise StateError(f"{name} = {v!r}: expected a number")
+    return float(v) if isinstance(v, float) else v
 
 
 class PowertrainSimulator:
@@ -103,7 +118,7 @@ class PowertrainSimulator:
         self.outputs: dict[str, float] = {}
 
     def reset(self, soc0: float = 0.8, engine_on: bool = False, omega0: float = 0.0, t0: float = 0.0) -> None:
-        for name, val, lo, hi in (("h", self.h, 1e-6, 10.0), ("start_duration", self.t_start, 1e-3, 100.0),
+        for name, val, lo, hi in (("h", self.h, *H_RANGE), ("start_duration", self.t_start, 1e-3, 100.0),
                                   ("stop_duration", self.t_stop, 1e-3, 100.0), ("soc0", soc0, 0.0, 1.0)):
             if not (isinstance(val, (int, float)) and math.isfinite(val) and lo <= val <= hi):
                 raise StepError(f"parameter {name} = {val!r}: expected a number in [{lo:g}, {hi:g}]")
@@ -133,14 +148,39 @@ class PowertrainSimulator:
                 "outputs": {k: plain(v) for k, v in self.outputs.items()}}
 
     def load_dict(self, d: dict) -> None:
-        self.h, self.t_start, self.t_stop = d["h"], d["start_duration"], d["stop_duration"]
-        self.integrator = d["integrator"]
-        self.speed_control, self.trace_miss = d.get("speed_control", "drift"), bool(d.get("trace_miss", False))
+        """Restore what :meth:`to_dict` wrote; all or nothing.
+
+        Raises :class:`StateError` naming what is missing or of the wrong type (a state of another
+        build or a damaged one); the simulator is then unchanged.
+        """
+        try:
+            h, t_start, t_stop = (_number(d[k], k) for k in ("h", "start_duration", "stop_duration"))
+            integrator, control = d["integrator"], d.get("speed_control", "drift")
+            if integrator not in INTEGRATORS or control not in SPEED_CONTROLS:
+                raise StateError(f"integrator {integrator!r} or speed_control {control!r} unknown")
+            if not (H_RANGE[0] <= h <= H_RANGE[1] and t_start > 0 and t_stop > 0):
+                raise StateError(f"h = {h!r} s outside [{H_RANGE[0]:g}, {H_RANGE[1]:g}] or a duration <= 0")
+            st = dict(d["state"])
+            names = {f.name for f in fields(SimState)}
+            if set(st) != names:
+                raise StateError(f"simulator state keys {sorted(set(st) ^ names)} missing or unknown")
+            flags = {c: st["violated_now"][c] for c in CONSTRAINTS}
+            times = {c: _number(st["violation_time"][c], c) for c in CONSTRAINTS}
+            plain = {k: _number(v, k) for k, v in st.items() if k not in ("violation_time", "violated_now", "feasible")}
+            if plain["mode"] not in (MODE_OFF, MODE_STARTING, MODE_ON, MODE_STOPPING):
+                raise StateError(f"engine mode {plain['mode']!r} unknown")
+            outputs = {str(k): v if isinstance(v, bool) else _number(v, k) for k, v in dict(d["outputs"]).items()}
+            state = SimState(**{**plain, "mode": int(plain["mode"]), "violation_time": times,
+                                "violated_now": {c: bool(v) for c, v in flags.items()},
+                                "feasible": bool(st["feasible"])})
+        except StateError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise StateError(f"not a simulator state ({type(e).__name__}: {e})") from None
+        self.h, self.t_start, self.t_stop, self.integrator = h, t_start, t_stop, integrator
+        self.speed_control, self.trace_miss = control, bool(d.get("trace_miss", False))
         self.options = replace(self.options, steer=self.speed_control == "command", trace_miss=self.trace_miss)
-        st = dict(d["state"])
-        self.state = SimState(**{**st, "violation_time": dict(st["violation_time"]),
-                                 "violated_now": dict(st["violated_now"])})
-        self.outputs = dict(d["outputs"])
+        self.state, self.outputs = state, outputs
 
     # -- one instant -----------------------------------------------------------------------
     def _rates(self, v: float, a: float, T_cmd: float) -> dict:
@@ -183,6 +223,10 @@ class PowertrainSimulator:
                 raise StepError(f"{name} = {val!r} at t = {self.state.t:g} s: expected a finite number")
         if dt < 0:
             raise StepError(f"step size {dt:g} s at t = {self.state.t:g} s: expected >= 0")
+        if dt / self.h > MAX_INTERNAL_STEPS:
+            raise StepError(f"step size {dt:g} s at t = {self.state.t:g} s is {dt / self.h:.3g} internal steps "
+                            f"of h = {self.h:g} s, more than the {MAX_INTERNAL_STEPS:,} allowed per communication "
+                            f"step (split it into several, or use a larger h)")
         if v < 0 or v + a * dt < -1e-9:
             raise StepError(f"vehicle speed {v:g} m/s (end of step {v + a * dt:g} m/s) at t = {self.state.t:g} s: "
                             f"expected >= 0")
