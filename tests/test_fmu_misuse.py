@@ -91,9 +91,10 @@ PROBE = textwrap.dedent('''
         good = f.getFMUstate()
         blob = bytes(f.serializeFMUstate(good))
         d = json.loads(blob)
+        sim = d["_simulator"]
         bad = {"garbage_state": bytes(range(256)) * 3, "truncated_state": blob[: len(blob) // 2],
                "state_without_simulator": json.dumps({k: v for k, v in d.items() if k != "_simulator"}).encode(),
-               "foreign_state": json.dumps({**d, "_simulator": {**d["_simulator"], "state": {**d["_simulator"]["state"], "soc": "high"}}}).encode(),
+               "foreign_state": json.dumps({**d, "_simulator": {**sim, "state": {**sim["state"], "soc": "high"}}}).encode(),
                }[what]
         for _ in range(12):                # pythonfmu's own layer crashed the host on the 3rd or 4th
             st = f.deSerializeFMUstate(bad)
