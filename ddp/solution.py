@@ -84,6 +84,10 @@ class Solution:
             with open(tmp, "rb") as fh:
                 os.fsync(fh.fileno())
             os.replace(tmp, path)
+        except OSError as e:            # name the file (a write's ENOSPC names none)
+            if e.errno:
+                raise type(e)(e.errno, e.strerror, str(path)) from e
+            raise
         finally:
             tmp.unlink(missing_ok=True)
         return path

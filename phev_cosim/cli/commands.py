@@ -74,7 +74,7 @@ def cmd_solve(a) -> int:
             path = Path(a.trajectory)
             if len(a.soc0) > 1:
                 path = path.with_name(f"{path.stem}_soc{int(round(soc0 * 100)):02d}{path.suffix}")
-            from ..validation.cache import atomic_write_text
+            from ..io import atomic_write_text
             atomic_write_text(path, df.to_csv(index=False))
             d["trajectory_csv"] = str(path)
     sol.save(out)
@@ -151,8 +151,8 @@ def _tolerance(df, cfg, tol: float) -> int:
 
 
 def cmd_compare(a) -> int:
+    from ..io import atomic_write_text
     from ..reports.compare import compare, compare_markdown, compare_plot
-    from ..validation.cache import atomic_write_text
     df = compare(a.reports, a.bench)
     md = compare_markdown(df, _command_line())
     if a.plot:
@@ -165,8 +165,8 @@ def cmd_compare(a) -> int:
 
 
 def cmd_bench(a) -> int:
+    from ..io import atomic_write_text
     from ..reports.bench import BENCH_VARIANTS, bench_markdown, bench_plot, case_study_2_markdown, cases_for, run_bench
-    from ..validation.cache import atomic_write_text
     params, cycle = _vehicle_and_cycle(a)
     pts, reps = (a.soc_points, a.reps)
     if a.quick:

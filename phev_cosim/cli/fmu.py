@@ -22,8 +22,8 @@ def cmd_build_fmu(a) -> int:
 def cmd_fmu_convergence(a) -> int:
     from ..fmu.build import build_fmu
     from ..fmu.convergence import convergence_markdown, h_convergence
+    from ..io import atomic_write_text
     from ..model.cycles import load_cycle
-    from ..validation.cache import atomic_write_text
     from .commands import _command_line, machine_description
     cycle = load_cycle(a.cycle, unit=a.cycle_unit)
     out = Path(a.out)
@@ -50,9 +50,9 @@ def cmd_fmu_env(a) -> int:
 
 def cmd_export_crosscheck(a) -> int:
     from ..fmu.crosscheck import open_loop_inputs, write_crosscheck
+    from ..io import atomic_copy
     from ..model.cycles import load_cycle
     from ..model.params import load_params
-    from ..validation.cache import atomic_copy
     from ..validation.validate import ValidationConfig, fmu_for, problem_for, solve_cached
     from . import options as opt
     params = load_params(a.params)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
 import shutil
 import tempfile
@@ -19,6 +18,8 @@ import zipfile
 from importlib import resources
 from pathlib import Path
 from xml.etree import ElementTree as ET
+
+from ..io import atomic_file
 
 MODEL_NAME = "PhevPowertrain"
 DEFAULT_OUT = Path("build") / f"{MODEL_NAME}.fmu"
@@ -149,17 +150,10 @@ def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = No
         h.update(md_no_date)
         guid = str(uuid.UUID(h.hexdigest()[:32]))
         files["modelDescription.xml"] = _fix_model_description(md, guid)
-        tmp_zip = out.with_name(f".{out.name}.{os.getpid()}.tmp")   # several processes may build at once
-        try:
-            with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
-                for n in sorted(files):
-                    info = zipfile.ZipInfo(n, date_time=(2020, 1, 1, 0, 0, 0))
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    info.external_attr = 0o644 << 16
-                    z.writestr(info, files[n])
-            with open(tmp_zip, "rb") as fh:
-                os.fsync(fh.fileno())
-            os.replace(tmp_zip, out)
-        finally:
-            tmp_zip.unlink(missing_ok=True)
+        with atomic_file(out) as fh, zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as z:   # several may build at once
+            for n in sorted(files):
+                info = zipfile.ZipInfo(n, date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, files[n])
     return out

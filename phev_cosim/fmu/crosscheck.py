@@ -16,7 +16,7 @@ from ddp import Solution
 
 from ..dp.forward import forward_pass
 from ..dp.problem import PHEVProblem
-from ..validation.cache import atomic_write_text
+from ..io import atomic_write_text
 from ..validation.replay import fmu_switches, input_command
 from .run import FmuRunner, run_schedule
 from .simulator import DEFAULT_H

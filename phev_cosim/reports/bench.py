@@ -159,7 +159,7 @@ def bench_markdown(df: pd.DataFrame, floor: float, command: str, machine: str, c
 def bench_plot(df: pd.DataFrame, path) -> None:
     import matplotlib
 
-    from ..validation.cache import atomic_savefig
+    from ..io import atomic_savefig
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))

@@ -116,7 +116,7 @@ def compare_plot(df: pd.DataFrame, path: str | Path) -> None:
     """Both headline gaps against the SOC mesh, one line per (cycle, variant); the 5% band."""
     import matplotlib
 
-    from ..validation.cache import atomic_savefig
+    from ..io import atomic_savefig
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))

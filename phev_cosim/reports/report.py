@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..validation.cache import atomic_savefig, atomic_write_text
+from ..io import atomic_savefig, atomic_write_text
 from ..validation.replay import ENGINE_TO_PACK_EFFICIENCY
 from ..validation.validate import H_CONVERGENCE_FUEL, H_CONVERGENCE_SOC, Timing, ValidationConfig, config_dict, gaps
 from .study import THESIS_B2

@@ -72,6 +72,6 @@ def study_markdown(df: pd.DataFrame, command: str, machine: str) -> str:
 
 def write_study(df: pd.DataFrame, out: Path, command: str, machine: str) -> None:
     out.mkdir(parents=True, exist_ok=True)
-    from ..validation.cache import atomic_write_text
+    from ..io import atomic_write_text
     atomic_write_text(out / "soc_mesh_study.csv", df.to_csv(index=False))
     atomic_write_text(out / "soc_mesh_study.md", study_markdown(df, command, machine))

@@ -1,7 +1,7 @@
 """The cache of DDP solutions, FMUs and replays: crash-safe writes, identity checks, a size policy.
 
 - Every file is written to a temporary name in its own folder and renamed into place when
-  complete (:func:`atomic_write_bytes`), so a crash or a full disk can leave a temporary file
+  complete (:mod:`phev_cosim.io`), so a crash or a full disk can leave a temporary file
   behind but never a damaged file under a real name; :func:`prune` removes stale temporaries.
 - A cached file that cannot be read, or that belongs to another run (a solution of another
   problem, an FMU of another vehicle or code version), is set aside (:func:`set_aside`: renamed
@@ -23,42 +23,6 @@ from pathlib import Path
 
 #: temporaries older than this (s) belong to a crashed writer and are removed by prune()
 STALE_TMP_S = 3600.0
-
-
-def _tmp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.{os.getpid()}.{time.monotonic_ns():x}.tmp")
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = _tmp_name(path)
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    return atomic_write_bytes(path, text.encode())
-
-
-def atomic_copy(src: str | Path, dst: str | Path) -> Path:
-    return atomic_write_bytes(dst, Path(src).read_bytes())
-
-
-def atomic_savefig(fig, path: str | Path, **kw) -> Path:
-    """``fig.savefig`` through a temporary file and a rename."""
-    import io
-    buf = io.BytesIO()
-    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", **kw)
-    return atomic_write_bytes(path, buf.getvalue())
 
 
 def remove_stale_temporaries(cache_dir: str | Path) -> int:

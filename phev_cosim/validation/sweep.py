@@ -32,7 +32,8 @@ import pandas as pd
 
 from ..dp.variants import Variant
 from ..errors import InputError
-from .cache import atomic_write_text, read_json_or_none
+from ..io import atomic_write_text
+from .cache import read_json_or_none
 from .validate import ValidationConfig, _replays, fmu_for, load_vehicle, problem_for, solution_path, solve_cached
 
 

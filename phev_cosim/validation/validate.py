@@ -23,7 +23,8 @@ import pandas as pd
 from ..dp.variants import RECOMMENDED, THESIS, Variant
 from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
-from .cache import atomic_write_text, read_json_or_none
+from ..io import atomic_write_text
+from .cache import read_json_or_none
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
 #: this (absolute) and charge-corrected fuel by less than this (relative).
