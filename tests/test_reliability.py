@@ -1,6 +1,7 @@
 """Faults injected on purpose: a writer killed mid-write, damaged and foreign cache files, two
 writers at once, a full file system, the parent of worker processes killed. After each, the next
 run must succeed with the clean run's numbers (docs/reliability.md)."""
+import json
 import os
 import signal
 import subprocess
@@ -233,3 +234,45 @@ def test_prune_size_policy(small, tmp_path):
     left = sorted(f.name for f in cache.iterdir())
     assert left == ["ddp_2.npz", "ddp_3.npz"], left                # least recently used went first
     assert res["removed"] == 4
+
+
+@pytest.fixture(scope="module")
+def short_cycle(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cyc")
+    cyc = d / "short.csv"
+    rows = ["time_s,speed_mps"] + [f"{t},{min(t, 40) * 0.3 if t < 80 else max(0.0, 12 - (t - 80) * 0.3)}"
+                                   for t in range(121)]
+    cyc.write_text("\n".join(rows) + "\n")
+    return cyc
+
+
+def _tiny_validation(cycle, cache):
+    from phev_cosim.dp.variants import THESIS
+    from phev_cosim.validation.validate import ValidationConfig
+    return ValidationConfig(cycle=str(cycle), soc_points=(41,), soc0s=(0.8,), variants=(THESIS,), h_check="none",
+                            n_T=10, workers=1, cache_dir=str(cache))
+
+
+@pytest.mark.parametrize("damage", ["digit", "empty_object", "not_json"])
+def test_edited_or_damaged_replay_summary_is_set_aside_and_recomputed(short_cycle, tmp_path, damage):
+    """A replay summary with one digit changed (as a 0.4048 that became 0.4748), an empty object or
+    no JSON at all fails its checksum: named, set aside, replayed again with the clean numbers."""
+    from phev_cosim.validation.validate import run_validation
+    cfg = _tiny_validation(short_cycle, tmp_path / "cache")
+    first, _, _ = run_validation(cfg, progress=False, log=lambda m: None)
+    (path,) = (tmp_path / "cache" / "replays").glob("*.json")
+    text = path.read_text()
+    dep = json.loads(text)["summary"]["fmu_soc_depletion"]
+    if damage == "digit":
+        s = repr(dep)
+        changed = s[:4] + str((int(s[4]) + 7) % 10) + s[5:]
+        assert changed != s and text.count(s) >= 1
+        path.write_text(text.replace(s, changed, 1))
+    else:
+        path.write_text("{}" if damage == "empty_object" else "\x00\x01 not json")
+    warnings = []
+    again, _, _ = run_validation(cfg, progress=False, log=warnings.append)
+    assert len(warnings) == 1 and str(path) in warnings[0] and "set aside" in warnings[0], warnings
+    assert not again["replay_cached"].any()                          # replayed again, not reused
+    assert again["fmu_soc_depletion"].tolist() == first["fmu_soc_depletion"].tolist() == [dep]
+    assert list(path.parent.glob(path.name + ".bad-*"))

@@ -95,3 +95,39 @@ def test_run_id_covers_what_changes_the_result(sweep_file, tmp_path):
     again, _, skipped = run_sweep(runs, out, "local", workers=1, progress=False, log=warnings.append)
     assert skipped == 0 and any(runs[0].run_id in w and "set aside" in w for w in warnings)
     pd.testing.assert_frame_equal(_key(first), _key(again))
+    # one digit changed inside a valid run file: it fails its checksum and is done again
+    path = out / "runs" / f"{runs[0].run_id}.json"
+    d = json.loads(path.read_text())
+    soc = d["rows"][0]["fmu_soc_final"]
+    path.write_text(path.read_text().replace(repr(soc), repr(round(soc + 0.07, 6)), 1))
+    assert json.loads(path.read_text())["rows"][0]["fmu_soc_final"] != soc      # the edit took
+    warnings = []
+    third, _, skipped = run_sweep(runs, out, "local", workers=1, progress=False, log=warnings.append)
+    assert skipped == 0 and any(str(path) in w and "checksum" in w for w in warnings), warnings
+    pd.testing.assert_frame_equal(_key(first), _key(third))
+
+
+def test_run_id_hashes_the_content_of_input_files(sweep_file, tmp_path):
+    """A vehicle JSON or a cycle CSV edited in place (same path) gives other run ids; an
+    identical copy under another path gives the same ids."""
+    from phev_cosim.model.params import load_params
+    d, f = sweep_file
+    veh = tmp_path / "car.json"
+    raw = load_params().raw
+    veh.write_text(json.dumps(raw))
+    cyc = tmp_path / "short.csv"
+    cyc.write_text((d / "short.csv").read_text())
+    g = tmp_path / "s.toml"
+    g.write_text(f.read_text().replace(str(d / "short.csv"), str(cyc)))
+    base = ValidationConfig(params=str(veh), cache_dir=str(tmp_path / "cache"))
+    ids = [r.run_id for r in load_sweep(g, base)]
+    copy = tmp_path / "copy.json"
+    copy.write_text(veh.read_text())
+    assert [r.run_id for r in load_sweep(g, ValidationConfig(params=str(copy)))] == ids
+    raw["vehicle"]["m"]["value"] += 400.0                              # edited in place
+    veh.write_text(json.dumps(raw))
+    heavier = [r.run_id for r in load_sweep(g, base)]
+    assert not set(ids) & set(heavier)
+    assert "\n10,3.0\n" in cyc.read_text()
+    cyc.write_text(cyc.read_text().replace("\n10,3.0\n", "\n10,3.5\n"))    # one speed edited in place
+    assert not set(heavier) & {r.run_id for r in load_sweep(g, base)}

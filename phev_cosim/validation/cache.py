@@ -21,6 +21,8 @@ import time
 import zipfile
 from pathlib import Path
 
+from ..io import loads_checked
+
 #: temporaries older than this (s) belong to a crashed writer and are removed by prune()
 STALE_TMP_S = 3600.0
 
@@ -52,15 +54,21 @@ def set_aside(path: str | Path, reason: str) -> str:
     return f"{path}: {reason}; set aside as {dest.name} and rebuilt"
 
 
-def read_json_or_none(path: str | Path, log=print):
-    """The JSON in ``path``, or None if there is none; a damaged file is set aside (warning)."""
+def read_json_or_none(path: str | Path, log=print, need: tuple[str, ...] = ()):
+    """The checksummed JSON object in ``path`` (:func:`phev_cosim.io.dumps_checked`), or None if
+    there is none; a file that does not parse, fails its checksum or lacks a key of ``need`` is
+    set aside with a one-line warning (and None returned, so the caller computes it again)."""
     path = Path(path)
     if not path.exists():
         return None
     try:
-        return json.loads(path.read_text())
+        obj = loads_checked(path.read_text())
+        missing = [k for k in need if k not in obj]
+        if missing:
+            raise ValueError(f"no {', '.join(missing)}")
+        return obj
     except (OSError, ValueError) as e:
-        log(f"warning: {set_aside(path, f'unreadable ({type(e).__name__}: {e})')}")
+        log(f"warning: {set_aside(path, f'unusable ({type(e).__name__}: {e})')}")
         return None
 
 

@@ -15,8 +15,9 @@ The grid comes from a small TOML file::
 
 Each run (cycle x vehicle x DDP variant x mesh) solves the DDP and replays every SOC_0 through
 the FMU; its id covers everything its result depends on. Its
-summary is written to ``<out>/runs/<run id>.json`` as soon as it finishes, so a sweep that is
-started again skips the runs already done (resume). A failed run is reported with its parameters
+summary is written to ``<out>/runs/<run id>.json`` (with a checksum) as soon as it finishes, so a
+sweep that is started again skips the runs already done (resume); a run file that fails its
+checksum is set aside and the run done again. A failed run is reported with its parameters
 in ``<out>/failed.json``; the other runs still finish.
 """
 from __future__ import annotations
@@ -32,7 +33,7 @@ import pandas as pd
 
 from ..dp.variants import Variant
 from ..errors import InputError
-from ..io import atomic_write_text
+from ..io import atomic_write_text, dumps_checked
 from .cache import read_json_or_none
 from .validate import ValidationConfig, _replays, fmu_for, load_vehicle, problem_for, solution_path, solve_cached
 
@@ -63,9 +64,15 @@ class Run:
 def run_id(cfg: ValidationConfig, vehicle: str, n_s: int) -> str:
     """A readable prefix and a hash of everything the run's result depends on (cycle, vehicle and
     overrides, variant switches, meshes, SOC_0, h, replay mode), so that a changed setting is
-    never answered by an old result."""
+    never answered by an old result. Input files count by their content, not their path: a
+    vehicle JSON or cycle CSV edited in place gives a new id."""
+    from ..io import file_sha256
+    from ..model.params import load_params
     v = cfg.variants[0]
-    blob = json.dumps({"cycle": cfg.cycle, "unit": cfg.cycle_unit, "params": cfg.params,
+    cycle_file = Path(cfg.cycle)
+    blob = json.dumps({"cycle": cycle_file.name if cycle_file.is_file() else cfg.cycle,
+                       "cycle_sha256": file_sha256(cycle_file) if cycle_file.is_file() else None,
+                       "unit": cfg.cycle_unit, "params_sha256": load_params(cfg.params).sha256,
                        "overrides": list(cfg.param_overrides), "variant": v.switches(), "n_s": n_s,
                        "n_w": cfg.n_w, "n_T": cfg.n_T, "soc0": list(cfg.soc0s), "h": cfg.h, "mode": cfg.mode},
                       sort_keys=True)
@@ -179,7 +186,8 @@ def run_sweep(runs: list[Run], out: str | Path, executor: str = "local", workers
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(out)
-    done = {r.run_id: read_json_or_none(out / "runs" / f"{r.run_id}.json", log=log) for r in runs}
+    done = {r.run_id: read_json_or_none(out / "runs" / f"{r.run_id}.json", log=log, need=("rows", "run_id"))
+            for r in runs}
     todo = [r for r in runs if done[r.run_id] is None]
     skipped = len(runs) - len(todo)
     failures = []
@@ -189,7 +197,7 @@ def run_sweep(runs: list[Run], out: str | Path, executor: str = "local", workers
         bar = tqdm(total=len(todo), desc="sweep", unit="run")
     for run, res, err in run_tasks(_run, todo, executor, workers, scheduler):
         if err is None:
-            atomic_write_text(out / "runs" / f"{run.run_id}.json", json.dumps(res, default=float, indent=1))
+            atomic_write_text(out / "runs" / f"{run.run_id}.json", dumps_checked(res, default=float, indent=1))
             done[run.run_id] = res
         else:
             failures.append({**run.describe(), "error": f"{type(err).__name__}: {err}"})

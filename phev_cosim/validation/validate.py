@@ -23,7 +23,7 @@ import pandas as pd
 from ..dp.variants import RECOMMENDED, THESIS, Variant
 from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
-from ..io import atomic_write_text
+from ..io import atomic_write_text, dumps_checked
 from .cache import read_json_or_none
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
@@ -131,7 +131,8 @@ def _replay_key(cfg: ValidationConfig, sol_path: Path, fmu_path: Path, soc0: flo
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None) -> dict:
+def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None,
+             log=print) -> dict:
     """Every replay of one (variant, mesh), each from the replay cache if it was done (the
     solution is loaded from ``sol_path`` unless given)."""
     from ddp import Solution
@@ -148,7 +149,7 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
             pred = None                     # the DDP's own forward pass: one for both replays
             for h, tag in ((cfg.h, ""), (2 * cfg.h, "_2h")) if cfg.h_checked(n_s) else ((cfg.h, ""),):
                 key = _replay_key(cfg, Path(sol_path), Path(fmu_path), soc0, h)
-                cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json")
+                cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json", log=log, need=("summary",))
                 if cached is not None and not (keep and not tag and "trajectory" not in cached):
                     summary, replay_s, traj = cached["summary"], 0.0, cached.get("trajectory")
                 else:
@@ -164,8 +165,8 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                     summary = r.summary.to_dict()
                     traj = {"fmu": r.trajectory.to_dict("list"), "ddp": r.ddp.to_dict("list")} if keep and not tag else None
                     atomic_write_text(Path(cfg.cache_dir) / "replays" / f"{key}.json",
-                                      json.dumps({"summary": summary, **({"trajectory": traj} if traj else {})},
-                                                 default=_jsonable))
+                                      dumps_checked({"summary": summary, **({"trajectory": traj} if traj else {})},
+                                                    default=_jsonable))
                 if tag:
                     row.update({"fmu_soc_depletion_2h": summary["fmu_soc_depletion"],
                                 "fmu_cc_fuel_gal_2h": summary["fmu_cc_fuel_gal"], "replay_2h_s": replay_s})
@@ -197,7 +198,7 @@ def _mesh_task(task) -> dict:
     warnings: list[str] = []                # a damaged cache file set aside: reported by the parent
     sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append)
     t1 = time.perf_counter()
-    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol)
+    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol, log=warnings.append)
     for r in res["rows"]:
         r.update({"solve_s": sol.meta["seconds_total"], "solve_cached": cached})
     res.update({"solve_wall_s": t1 - t0, "replays_wall_s": time.perf_counter() - t1, "warnings": warnings})
