@@ -17,7 +17,7 @@ import pytest
 from ddp import Solution
 from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
 from phev_cosim.dp.variants import RECOMMENDED
-from phev_cosim.validation.cache import cached_fmu, fmu_problem, prune
+from phev_cosim.validation.cache import MARKER, cached_fmu, fmu_problem, mark_cache, open_cache, prune
 from phev_cosim.validation.validate import solution_path, solve_cached
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,19 +76,20 @@ KILLED_WRITER = textwrap.dedent('''
 def test_writer_killed_mid_write_leaves_no_file_under_the_name(tmp_path):
     script = tmp_path / "w.py"
     script.write_text(KILLED_WRITER)
-    target = tmp_path / "cache" / "ddp_x.npz"
+    target = tmp_path / "cache" / "ddp_0a1b.npz"
     proc = subprocess.Popen([sys.executable, str(script), str(target)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "writing"
     deadline = time.time() + 60
-    while not list(target.parent.glob(".ddp_x.npz.*.tmp")) and time.time() < deadline:
+    while not list(target.parent.glob(".ddp_0a1b.npz.*.tmp")) and time.time() < deadline:
         time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert list(target.parent.glob(".ddp_x.npz.*.tmp")), "the writer was not caught writing"
+    assert list(target.parent.glob(".ddp_0a1b.npz.*.tmp")), "the writer was not caught writing"
     assert not target.exists()                                       # never a partial file under the name
     # the leftover is removed by the cache's prune once stale
     for f in target.parent.glob("*.tmp"):
         os.utime(f, (time.time() - 7200, time.time() - 7200))
+    mark_cache(target.parent)
     res = prune(target.parent, log=lambda m: None)
     assert res["removed"] == 1 and not list(target.parent.glob("*.tmp"))
 
@@ -223,7 +224,7 @@ def _state(pid: int) -> str:
 
 def test_prune_size_policy(small, tmp_path):
     p, prob, clean = small
-    cache = tmp_path / "c"
+    cache = mark_cache(tmp_path / "c")
     for i in range(4):
         clean.save(cache / f"ddp_{i}.npz")
         os.utime(cache / f"ddp_{i}.npz", (time.time() - 1000 * (4 - i), time.time() - 1000 * (4 - i)))
@@ -231,7 +232,7 @@ def test_prune_size_policy(small, tmp_path):
     (cache / "PhevPowertrain_abc_0000000000.fmu").write_bytes(b"old code")
     size = (cache / "ddp_0.npz").stat().st_size
     res = prune(cache, max_bytes=2 * size + 10, log=lambda m: None)
-    left = sorted(f.name for f in cache.iterdir())
+    left = sorted(f.name for f in cache.iterdir() if f.name != MARKER)
     assert left == ["ddp_2.npz", "ddp_3.npz"], left                # least recently used went first
     assert res["removed"] == 4
 
@@ -276,3 +277,91 @@ def test_edited_or_damaged_replay_summary_is_set_aside_and_recomputed(short_cycl
     assert not again["replay_cached"].any()                          # replayed again, not reused
     assert again["fmu_soc_depletion"].tolist() == first["fmu_soc_depletion"].tolist() == [dep]
     assert list(path.parent.glob(path.name + ".bad-*"))
+
+
+def _old(f: Path) -> Path:
+    os.utime(f, (time.time() - 7200, time.time() - 7200))
+    return f
+
+
+def test_cache_command_touches_only_the_files_it_made(tmp_path, capsys):
+    """A folder that is not a cache is refused untouched (exit 2), even with --max-size 1KB over a
+    report and files named like cache files; in a marked cache only this tool's files go, and the
+    paths printed are the removed files' real paths."""
+    from phev_cosim.cli import main
+    d = tmp_path / "build"
+    user = [d / "validation" / "report.md", d / "validation" / "results.json", d / "mine.bad-keep",
+            d / "old" / "PhevPowertrain_abc_0000000000.fmu", d / "notes.txt", d / "scratch.tmp",
+            d / "replays" / "notes.json.bad-20260101T000000-1"]
+    for f in user:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_bytes(b"user data " * 200)
+        _old(f)
+    assert main(["cache", "--cache-dir", str(d), "--max-size", "1KB"]) == 2
+    assert "not a phev-cosim cache" in capsys.readouterr().err
+    assert all(f.exists() for f in user)
+    open_cache(d)                                   # what validate does on first use
+    ours = [d / "ddp_0123abcd.npz", d / "replays" / "0123abcd.json", d / "ddp_0123abcd.npz.bad-20260101T000000-7",
+            d / "PhevPowertrain_0123456789ab_00000000.fmu", d / ".ddp_99.npz.123.a.tmp",
+            d / "replays" / ".0a.json.123.b.tmp"]
+    for f in ours:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        if not f.exists():
+            f.write_bytes(b"cache data " * 200)
+        _old(f)
+    assert main(["cache", "--cache-dir", str(d), "--max-size", "1KB"]) == 0
+    out = capsys.readouterr().out
+    assert all(f.exists() for f in user), [f for f in user if not f.exists()]
+    assert not any(f.exists() for f in ours), [f for f in ours if f.exists()]
+    assert sorted(line.removeprefix("removed ") for line in out.splitlines() if line.startswith("removed ")) \
+        == sorted(str(f) for f in ours)
+
+
+def _old_file(f: Path) -> Path:
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_bytes(b"user temporary")
+    return f
+
+
+def test_only_this_tools_temporaries_are_cleaned(tmp_path):
+    """Opening a cache removes stale temporaries of its own entries only: a user's old ``*.tmp``
+    beside them or below them stays."""
+    d = tmp_path / "cache"
+    (d / "sub").mkdir(parents=True)
+    own = [_old(_old_file(d / ".ddp_ab.npz.12.3.tmp")), _old(_old_file(d / "replays" / ".ab.json.12.4.tmp"))]
+    theirs = [_old(_old_file(d / "notes.tmp")), _old(_old_file(d / ".draft.txt.12.3.tmp")),
+              _old(_old_file(d / "sub" / ".ddp_ab.npz.12.3.tmp")), _old(_old_file(d / "sub" / "x.tmp"))]
+    fresh = _old_file(d / ".ddp_cd.npz.12.5.tmp")                    # a writer may still be at work
+    open_cache(d)
+    assert not any(f.exists() for f in own) and all(f.exists() for f in theirs) and fresh.exists()
+
+
+HOLDER = textwrap.dedent('''
+    import sys
+    from phev_cosim.validation.cache import cache_lock
+    with cache_lock(sys.argv[1]):        # what a running validate or sweep holds
+        print("holding", flush=True)
+        sys.stdin.read()
+''')
+
+
+def test_pruning_waits_for_a_running_validate(tmp_path):
+    """While a process holds the cache's shared lock (as validate and sweep do for their whole
+    run), ``cache`` says it waits and removes nothing; once the lock is released it prunes."""
+    d = open_cache(tmp_path / "cache")
+    entry = d / "ddp_0abc.npz"
+    entry.write_bytes(b"x" * 5000)
+    script = tmp_path / "hold.py"
+    script.write_text(HOLDER)
+    holder = subprocess.Popen([sys.executable, str(script), str(d)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True)
+    assert holder.stdout.readline().strip() == "holding"
+    pruner = subprocess.Popen([sys.executable, "-m", "phev_cosim", "cache", "--cache-dir", str(d), "--max-size", "1KB"],
+                              stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    first = pruner.stdout.readline()
+    assert "in use by a running validate or sweep; waiting" in first, first
+    assert entry.exists()                                            # nothing removed while held
+    holder.stdin.close()
+    holder.wait(timeout=60)
+    rest = pruner.communicate(timeout=120)[0]
+    assert pruner.returncode == 0 and f"removed {entry}" in rest and not entry.exists()

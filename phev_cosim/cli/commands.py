@@ -202,9 +202,10 @@ def cmd_sweep(a) -> int:
 
 
 def cmd_cache(a) -> int:
-    from ..validation.cache import cache_size, prune
+    from ..validation.cache import cache_size, check_cache, prune
+    check_cache(a.cache_dir)                           # a folder that is not a cache: refused, untouched
     before = cache_size(a.cache_dir)
-    res = prune(a.cache_dir, a.max_size, log=lambda m: None if a.quiet else print(m))
+    res = prune(a.cache_dir, a.max_size, log=lambda m: None if a.quiet else print(m, flush=True))
     print(f"{a.cache_dir}: {before / 2**20:.0f} MiB before, {res['size_bytes'] / 2**20:.0f} MiB after "
           f"({res['removed']} files removed)")
     return 0
@@ -292,7 +293,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_bench)
 
-    p = sub.add_parser("cache", help="show the cache's size and prune it (old code versions, damaged files, size limit)")
+    p = sub.add_parser("cache", help="show the cache's size and prune it (old code versions, damaged files, size limit); "
+                                     "touches only files validate and sweep made in a folder they marked as a cache, "
+                                     "and waits while a validate or sweep uses it")
     p.add_argument("--cache-dir", default="build/cache", help="the cache (default build/cache)")
     p.add_argument("--max-size", type=opt.size, default=None, help="remove least recently used files beyond this size, e.g. 2GiB")
     p.add_argument("--quiet", action="store_true", help="do not list removed files")

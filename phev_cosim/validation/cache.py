@@ -17,30 +17,85 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import time
 import zipfile
 from pathlib import Path
 
-from ..io import loads_checked
+from ..errors import InputError
+from ..io import atomic_write_text, loads_checked
 
 #: temporaries older than this (s) belong to a crashed writer and are removed by prune()
 STALE_TMP_S = 3600.0
 
 
-def remove_stale_temporaries(cache_dir: str | Path) -> int:
-    """Remove temporaries a crashed writer left (older than :data:`STALE_TMP_S`); returns how many."""
-    d = Path(cache_dir)
+#: the marker that makes a folder a cache: the cache command touches no folder without it, and
+#: its lock is held shared by every running validate or sweep and exclusively by pruning
+MARKER = ".phev-cosim-cache"
+#: what this tool writes into a cache, by folder: solutions and FMUs at the top, replay summaries
+#: in replays/ (each also set aside as ``<name>.bad-<time>-<pid>`` or as a temporary)
+_ENTRIES = {"": re.compile(r"^(?:ddp_[0-9a-f]+\.npz|PhevPowertrain_[0-9a-f]+_[0-9a-f]+\.fmu)$"),
+            "replays": re.compile(r"^[0-9a-f]+\.json$")}
+_SET_ASIDE = re.compile(r"^(.+)\.bad-[0-9T]+(?:-\d+)?$")
+_TMP = re.compile(r"^\.(.+)\.\d+\.[0-9a-f]+\.tmp$")
+
+
+def remove_stale_temporaries(folder: str | Path, names: re.Pattern | None = None) -> int:
+    """Remove the temporaries a crashed writer of this tool left in ``folder`` (not below it):
+    named ``.<name>.<pid>.<n>.tmp`` for a ``<name>`` this tool writes there (``names``; default:
+    the cache's entries) and older than :data:`STALE_TMP_S`. Returns how many."""
+    names = names or _ENTRIES[""]
+    d = Path(folder)
     n = 0
-    if d.exists():
-        now = time.time()
-        for f in d.rglob("*.tmp"):
-            try:
-                if now - f.stat().st_mtime > STALE_TMP_S:
-                    f.unlink()
-                    n += 1
-            except FileNotFoundError:
-                pass
+    now = time.time()
+    for f in d.glob(".*.tmp") if d.is_dir() else ():
+        m = _TMP.match(f.name)
+        try:
+            if m and names.match(m.group(1)) and now - f.stat().st_mtime > STALE_TMP_S:
+                f.unlink()
+                n += 1
+        except FileNotFoundError:
+            pass
     return n
+
+
+def mark_cache(cache_dir: str | Path) -> Path:
+    """Make ``cache_dir`` (created if needed) a cache of this tool: write its marker if absent."""
+    d = Path(cache_dir)
+    marker = d / MARKER
+    if not marker.exists():
+        atomic_write_text(marker, json.dumps({"what": "phev-cosim cache: DDP solutions, FMUs, replay summaries",
+                                              "layout": 1}) + "\n")
+    return d
+
+
+def open_cache(cache_dir: str | Path) -> Path:
+    """Make ``cache_dir`` a marked cache (created if needed) and remove what crashed writers of
+    this tool left in it: stale temporaries of its own entries, nothing else."""
+    d = mark_cache(cache_dir)
+    for sub, entry in _ENTRIES.items():
+        remove_stale_temporaries(d / sub, entry)
+    return d
+
+
+@contextlib.contextmanager
+def cache_lock(cache_dir: str | Path, exclusive: bool = False, log=print):
+    """The cache's lock (on its marker): shared while a validate or sweep uses it, exclusive while
+    pruning, so that pruning never removes a file a running process uses (it waits for them)."""
+    import fcntl
+    marker = mark_cache(cache_dir) / MARKER
+    fd = os.open(marker, os.O_RDONLY)
+    try:
+        mode = fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH
+        try:
+            fcntl.flock(fd, mode | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log(f"{cache_dir}: in use by a running validate or sweep; waiting for it to finish" if exclusive
+                else f"{cache_dir}: being pruned; waiting")
+            fcntl.flock(fd, mode)
+        yield
+    finally:
+        os.close(fd)
 
 
 def set_aside(path: str | Path, reason: str) -> str:
@@ -125,44 +180,78 @@ def cached_fmu(params, cache_dir: str | Path, log=print) -> Path:
     return path
 
 
+def cache_files(cache_dir: str | Path) -> dict[str, list[Path]]:
+    """The files of the cache that this tool made, by kind: ``entries`` (solutions, FMUs, replay
+    summaries), ``set_aside``, ``temporaries``; anything else in the folder is not touched."""
+    out: dict[str, list[Path]] = {"entries": [], "set_aside": [], "temporaries": []}
+    for sub, entry in _ENTRIES.items():
+        folder = Path(cache_dir) / sub
+        for f in sorted(folder.iterdir()) if folder.is_dir() else ():
+            if not f.is_file():
+                continue
+            if entry.match(f.name):
+                out["entries"].append(f)
+            elif (m := _SET_ASIDE.match(f.name)) and entry.match(m.group(1)):
+                out["set_aside"].append(f)
+            elif (m := _TMP.match(f.name)) and entry.match(m.group(1)):
+                out["temporaries"].append(f)
+    return out
+
+
+def check_cache(cache_dir: str | Path) -> Path:
+    """``cache_dir`` if it is a cache of this tool (it has the marker); else :class:`InputError`."""
+    d = Path(cache_dir)
+    if not d.is_dir():
+        raise InputError(f"--cache-dir {d}: no such folder")
+    if not (d / MARKER).is_file():
+        raise InputError(f"--cache-dir {d}: not a phev-cosim cache (no {MARKER} marker, which validate and sweep "
+                         f"write); nothing removed")
+    return d
+
+
 def prune(cache_dir: str | Path, max_bytes: int | None = None, keep: tuple[str, ...] = (), log=print) -> dict:
     """Remove set-aside files, stale temporaries and FMUs of other code versions; then, with
-    ``max_bytes``, the least recently used entries until the cache fits. Returns what it did."""
+    ``max_bytes``, the least recently used entries until the cache fits. Only files this tool
+    made (:func:`cache_files`) in a marked cache (:func:`check_cache`) are touched, under the
+    cache's exclusive lock. Returns what it did."""
     from ..fmu.build import code_tag
-    d = Path(cache_dir)
+    d = check_cache(cache_dir)
     removed, freed = [], 0
-    if not d.exists():
-        return {"removed": 0, "freed_bytes": 0, "size_bytes": 0}
     tag = code_tag()
-    now = time.time()
-    files = [f for f in d.rglob("*") if f.is_file() and not f.name.endswith(".lock")]
-    for f in files:
-        n = f.name
-        stale = (n.endswith(".tmp") and now - f.stat().st_mtime > STALE_TMP_S) or ".bad-" in n \
-            or (n.startswith("PhevPowertrain_") and n.endswith(".fmu") and not n.endswith(f"_{tag}.fmu"))
-        if stale and n not in keep:
-            freed += f.stat().st_size
-            f.unlink(missing_ok=True)
-            removed.append(n)
-    live = sorted((f for f in d.rglob("*") if f.is_file() and not f.name.endswith((".lock", ".tmp"))),
-                  key=lambda f: f.stat().st_atime)
-    size = sum(f.stat().st_size for f in live)
-    if max_bytes is not None:
-        for f in live:
-            if size <= max_bytes:
-                break
-            if f.name in keep:
-                continue
-            s = f.stat().st_size
-            f.unlink(missing_ok=True)
-            size -= s
-            freed += s
-            removed.append(f.name)
-    for n in removed:
-        log(f"removed {d / n}")
+    with cache_lock(d, exclusive=True, log=log):
+        files = cache_files(d)
+        now = time.time()
+        stale = files["set_aside"] + [f for f in files["temporaries"] if now - f.stat().st_mtime > STALE_TMP_S]
+        stale += [f for f in files["entries"] if f.suffix == ".fmu" and not f.name.endswith(f"_{tag}.fmu")]
+        for f in stale:
+            if f.name not in keep:
+                freed += f.stat().st_size
+                _remove(f)
+                removed.append(f)
+        live = sorted((f for f in files["entries"] if f not in removed), key=lambda f: f.stat().st_atime)
+        size = sum(f.stat().st_size for f in live)
+        if max_bytes is not None:
+            for f in live:
+                if size <= max_bytes:
+                    break
+                if f.name in keep:
+                    continue
+                s = f.stat().st_size
+                _remove(f)
+                size -= s
+                freed += s
+                removed.append(f)
+    for f in removed:
+        log(f"removed {f}")
     return {"removed": len(removed), "freed_bytes": freed, "size_bytes": size}
 
 
+def _remove(f: Path) -> None:
+    f.unlink(missing_ok=True)
+    if f.suffix == ".fmu":
+        Path(f"{f}.lock").unlink(missing_ok=True)           # an FMU's build lock goes with it
+
+
 def cache_size(cache_dir: str | Path) -> int:
-    d = Path(cache_dir)
-    return sum(f.stat().st_size for f in d.rglob("*") if f.is_file()) if d.exists() else 0
+    """Bytes of the cache's own entries (what the size policy counts)."""
+    return sum(f.stat().st_size for f in cache_files(cache_dir)["entries"]) if Path(cache_dir).is_dir() else 0

@@ -22,8 +22,10 @@ in ``<out>/failed.json``; the other runs still finish.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import re
 import time
 import tomllib
 from dataclasses import dataclass, replace
@@ -181,11 +183,28 @@ def run_sweep(runs: list[Run], out: str | Path, executor: str = "local", workers
     A run's result is written to ``<out>/runs/<run id>.json`` as soon as it finishes (atomically);
     a damaged run file is set aside with a warning and the run done again.
     """
+    from .cache import cache_lock, open_cache
+    caches = sorted({r.cfg.cache_dir for r in runs})
+    for c in caches:
+        open_cache(c)
+    with contextlib.ExitStack() as stack:   # pruning a cache waits while the sweep uses it
+        for c in caches:
+            stack.enter_context(cache_lock(c, log=log))
+        return _run_sweep(runs, Path(out), executor, workers, scheduler, progress, log)
+
+
+#: what a sweep writes into its folder (the only temporaries it cleans up there)
+_SWEEP_FILES = re.compile(r"^(?:failed\.json|results\.csv)$")
+_RUN_FILES = re.compile(r"^.+\.json$")
+
+
+def _run_sweep(runs: list[Run], out: Path, executor: str, workers: int, scheduler: str | None, progress: bool,
+               log) -> tuple[pd.DataFrame, list[dict], int]:
     from .cache import remove_stale_temporaries
     from .executors import run_tasks
-    out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out)
+    remove_stale_temporaries(out, _SWEEP_FILES)
+    remove_stale_temporaries(out / "runs", _RUN_FILES)
     done = {r.run_id: read_json_or_none(out / "runs" / f"{r.run_id}.json", log=log, need=("rows", "run_id"))
             for r in runs}
     todo = [r for r in runs if done[r.run_id] is None]

@@ -243,12 +243,20 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
     solve with both threads is only 1.1-1.25x as fast as with one (the model and the storage are
     single-threaded), so two workers each solving and replaying use the cores better than solving
     one mesh after another on both (docs/validation.md, "Time of the default run").
+
+    The cache is marked as one and its lock held shared for the whole run, so that pruning it
+    (``cache``) waits rather than removing a file this run uses.
     """
-    from .cache import remove_stale_temporaries
+    from .cache import cache_lock, open_cache
+    open_cache(cfg.cache_dir)
+    with cache_lock(cfg.cache_dir, log=log):
+        return _run_validation(cfg, progress, executor, scheduler, log)
+
+
+def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, scheduler: str | None,
+                    log) -> tuple[pd.DataFrame, dict, Timing]:
     from .executors import run_tasks
     timing = Timing()
-    Path(cfg.cache_dir).mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(cfg.cache_dir)          # what a crashed writer left behind
     params = load_vehicle(cfg)
     fmu = fmu_for(params, cfg.cache_dir, log=log)
     t0 = time.perf_counter()
