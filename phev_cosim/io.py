@@ -16,6 +16,7 @@ import itertools
 import json
 import os
 import re
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -109,9 +110,9 @@ def file_sha256(path: str | Path) -> str:
 
 
 # -- a folder this tool must write, checked before any work ------------------------------------
-def check_writable(folder: str | Path, option: str) -> Path:
+def check_writable(folder: str | Path, option: str, name: str | Path | None = None) -> Path:
     """Create ``folder`` if needed and prove it writable with a temporary file; else
-    :class:`InputError` naming the option and the folder."""
+    :class:`InputError` naming the option and the folder (or ``name``, what the user gave)."""
     folder = Path(folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
@@ -119,5 +120,68 @@ def check_writable(folder: str | Path, option: str) -> Path:
         probe.write_bytes(b"")
         probe.unlink()
     except OSError as e:
-        raise InputError(f"{option} {folder}: cannot write there ({e.strerror or e})") from None
+        raise InputError(f"{option} {name or folder}: cannot write there ({e.strerror or e})") from None
     return folder
+
+
+# -- an output folder written as a unit --------------------------------------------------------
+#: written into every output folder published by :func:`atomic_folder`
+OUTPUT_MARKER = ".phev-cosim-output"
+#: staging and replaced folders older than this (s) belong to a crashed run and are removed
+STALE_FOLDER_S = 3600.0
+
+
+def check_output_folder(out: str | Path, option: str = "--out") -> Path:
+    """Refuse (:class:`InputError`), before any work, an output folder that cannot be written or
+    replaced as a whole: one whose parent is not writable, or an existing folder holding files
+    this tool did not write (no :data:`OUTPUT_MARKER` and no earlier ``results.json``)."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {out}: exists and is not a folder")
+    check_writable(out.parent, option, out)          # the folder is renamed into place there
+    if out.is_dir():
+        names = {f.name for f in out.iterdir()}
+        if names and not names & {OUTPUT_MARKER, "results.json"}:
+            raise InputError(f"{option} {out}: holds files this tool did not write (it replaces the folder as "
+                             f"a whole); choose a new or empty folder")
+        check_writable(out, option)
+    return out
+
+
+@contextlib.contextmanager
+def atomic_folder(out: str | Path) -> Iterator[Path]:
+    """Yield a staging folder beside ``out``; when the block succeeds it replaces ``out`` whole
+    (rename), so that a reader never sees files of two runs side by side and a crash or a full
+    disk leaves the previous folder as it was. On failure the staging folder is removed."""
+    out = Path(out)
+    _remove_stale_folders(out)
+    tag = f"{os.getpid()}.{next(_counter):x}"
+    stage = out.with_name(f".{out.name}.{tag}.tmpdir")
+    stage.mkdir(parents=True)
+    try:
+        yield stage
+        (stage / OUTPUT_MARKER).write_text("written as a whole by phev-cosim; replaced as a whole by its next run\n")
+        if out.exists():
+            old = out.with_name(f".{out.name}.{tag}.old")
+            os.rename(out, old)
+            os.rename(stage, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(stage, out)
+    except OSError as e:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise _named(e, out) from e
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+
+
+def _remove_stale_folders(out: Path) -> None:
+    """What a run killed while publishing ``out`` left beside it (its staging or replaced folder)."""
+    import time
+    rx = re.compile(rf"^\.{re.escape(out.name)}\.\d+\.[0-9a-f]+\.(?:tmpdir|old)$")
+    parent = out.parent
+    for f in parent.glob(f".{out.name}.*") if parent.is_dir() else ():
+        with contextlib.suppress(OSError):
+            if rx.match(f.name) and f.is_dir() and time.time() - f.stat().st_mtime > STALE_FOLDER_S:
+                shutil.rmtree(f)

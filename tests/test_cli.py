@@ -48,7 +48,9 @@ def csvs(tmp_path):
     (["validate", "--soc-points", "621:200:221"], ["--soc-points", "not empty"]),
     (["validate", "--soc-points", "221:0:621"], ["--soc-points", "positive step"]),
     (["solve", "--soc-points", "10"], ["--soc-points", "at least 22"]),
-    (["validate", "--h", "0"], ["--h", "> 0"]),
+    (["validate", "--h", "0"], ["--h", "[1e-06, 10] s"]),
+    (["validate", "--h", "1e-9"], ["--h", "'1e-9'", "[1e-06, 10] s"]),        # the FMU's own range
+    (["fmu-convergence", "--h", "20"], ["--h", "[1e-06, 10] s"]),
     (["validate", "--h", "nan"], ["--h"]),
     (["validate", "--tolerance", "-1"], ["--tolerance", ">= 0"]),
     (["validate", "--workers", "0"], ["--workers", "at least 1"]),
@@ -150,3 +152,92 @@ def test_readme_commands_match_help():
         for o in re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", rest.split("#")[0]):
             assert o in known, f"README uses {o}, which `{name} --help` does not list: {line}"
     assert {"validate", "solve", "cycles", "bench", "build-fmu"} <= seen
+
+
+@pytest.fixture()
+def short_csv(tmp_path):
+    cyc = tmp_path / "short.csv"
+    rows = ["time_s,speed_mps"] + [f"{t},{min(t, 40) * 0.3 if t < 80 else max(0.0, 12 - (t - 80) * 0.3)}"
+                                   for t in range(121)]
+    cyc.write_text("\n".join(rows) + "\n")
+    return cyc
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--h", "2e-6"], ["h = 2e-06 s", "200,000", "expected h >= 5e-06 s"]),     # the FMU's work bound
+    (["--h", "6"], ["h = 12 s (twice --h, for --h-check)", "[1e-06, 10] s"]),
+])
+def test_h_the_fmu_would_refuse_is_refused_before_any_work(tmp_path, short_csv, args, words):
+    cache = tmp_path / "cache"
+    refused(["validate", "--cycle", str(short_csv), "--soc-points", "41", "--cache-dir", str(cache),
+             "--out", str(tmp_path / "out"), *args], tmp_path, *words)
+    assert not cache.exists()                                          # nothing built, nothing solved
+
+
+def test_binary_params_file_is_refused_in_one_line(tmp_path):
+    f = tmp_path / "car.json"
+    f.write_bytes(bytes(range(256)) * 4)
+    refused(["validate", "--params", str(f), "--out", str(tmp_path / "out")], tmp_path, "car.json",
+            "not a text file", "JSON")
+
+
+@pytest.fixture()
+def mount(tmp_path):
+    """A tmpfs of the given options at a fresh folder (root can mount one); unmounted after."""
+    mounted = []
+
+    def make(name, opts):
+        d = tmp_path / name
+        d.mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(d)], capture_output=True, text=True)
+        assert r.returncode == 0, f"cannot mount a file system for this test: {r.stderr}"
+        mounted.append(d)
+        return d
+    yield make
+    for d in mounted:
+        subprocess.run(["umount", str(d)], check=True)
+
+
+@pytest.mark.parametrize("which", ["--out", "--cache-dir"])
+def test_read_only_out_or_cache_is_refused_before_any_work(tmp_path, short_csv, mount, which):
+    ro = mount("ro", "size=1m,ro")
+    places = {"--out": str(tmp_path / "out"), "--cache-dir": str(tmp_path / "cache"), which: str(ro / "x")}
+    code, out, err = run(["validate", "--cycle", str(short_csv), "--soc-points", "41", "--no-progress",
+                          *[w for k, v in places.items() for w in (k, v)]], tmp_path)
+    assert code == 2 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith(f"error: {which} {ro / 'x'}: cannot write there"), err
+    assert "Read-only file system" in err
+    assert not list(tmp_path.rglob("*.fmu")) and not list(tmp_path.rglob("*.npz"))   # no work was done
+
+
+def test_full_disk_names_the_file_in_one_line(tmp_path, short_csv, mount):
+    full = mount("full", "size=8k")
+    code, out, err = run(["solve", "--cycle", str(short_csv), "--soc-points", "221", "--variant", "thesis",
+                          "--no-progress", "--out", str(full / "sol.npz")], tmp_path)
+    assert code == 2 and "Traceback" not in err, err
+    lines = err.strip().splitlines()
+    assert lines[-1] == f"error: cannot write {full / 'sol.npz'}: No space left on device; nothing was left " \
+                        f"half-written under a final name", lines
+    assert not list(full.iterdir())                                    # no partial file, no temporary
+
+
+def test_ctrl_c_exits_130_with_one_line(tmp_path):
+    """SIGINT to the command's process group (what a terminal's Ctrl-C does) while its two workers
+    solve: exit 130, one line on stderr, no traceback from the parent or the workers."""
+    import os
+    import signal
+    cache = tmp_path / "cache"
+    p = subprocess.Popen([sys.executable, "-m", "phev_cosim", "validate", "--cycle", "udds", "--soc-points", "221,241",
+                          "--variant", "thesis", "--no-progress", "--cache-dir", str(cache), "--out",
+                          str(tmp_path / "out")], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    while p.poll() is None and not list(cache.glob("PhevPowertrain_*.fmu")):   # the FMU first, then the solves
+        import time
+        time.sleep(0.05)
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, (p.returncode, err)
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert [ln for ln in err.splitlines() if ln.strip()] == [
+        "interrupted: nothing was left half-written under a final name (a new run resumes from the cache)"], err
+    assert not (tmp_path / "out").exists()

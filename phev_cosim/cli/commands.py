@@ -2,12 +2,14 @@
 
 Exit status: 0 done; 1 a check the user asked for failed (``validate --tolerance``, a ``sweep``
 run that failed); 2 the user's input was refused (one line on stderr naming the option, file or
-key, the value, and what is allowed; nothing is written). Anything else is a bug and keeps its
-traceback.
+key, the value, and what is allowed; nothing is written), or a file could not be written (a full
+disk, a read-only folder: one line naming the file); 130 interrupted (Ctrl-C: one line). Anything
+else is a bug and keeps its traceback.
 """
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import platform
 import sys
@@ -17,6 +19,10 @@ from ..errors import InputError
 from . import options as opt
 
 USAGE_ERROR = 2
+INTERRUPTED = 130                                      # the shell's code for a command stopped by SIGINT
+#: errors of a disk or folder the user gave, not of this code: a full disk, a read-only or
+#: forbidden folder, a quota
+_OUTPUT_ERRNOS = {errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT}
 
 
 def machine_description() -> str:
@@ -101,6 +107,7 @@ def cmd_study(a) -> int:
 def cmd_validate(a) -> int:
     import time
 
+    from ..io import atomic_folder, check_output_folder, check_writable
     from ..reports.report import headline, write_report
     from ..validation.validate import ValidationConfig, check_config, run_validation
     params, cycle = _vehicle_and_cycle(a)
@@ -110,13 +117,17 @@ def cmd_validate(a) -> int:
                            soc0s=tuple(a.soc0), variants=opt.variants_of(a), mode=a.mode, h=a.h,
                            h_check=a.h_check, n_w=a.omega_points, n_T=a.torque_points, engine=a.engine,
                            workers=a.workers, cache_dir=a.cache_dir, trajectories_for=tuple(sorted({min(pts), max(pts)})))
-    check_config(cfg, params)
+    check_config(cfg, params, cycle.dt)
+    check_writable(a.cache_dir, "--cache-dir")         # a read-only cache or --out: refused before any work
+    check_output_folder(a.out)
     t0 = time.perf_counter()
     df, trajs, timing = run_validation(cfg, progress=not a.no_progress, executor=a.executor, scheduler=a.scheduler,
                                        log=lambda m: print(m, file=sys.stderr))
     t1 = time.perf_counter()
-    report = write_report(df, trajs, cfg, a.out, _command_line(), machine_description(), t1 - t0, timing,
-                          params.grams_to_gallons)
+    with atomic_folder(a.out) as stage:               # the folder is replaced whole: never two runs mixed
+        write_report(df, trajs, cfg, stage, _command_line(), machine_description(), t1 - t0, timing,
+                     params.grams_to_gallons)
+    report = Path(a.out) / "report.md"
     timing.report_s = time.perf_counter() - t1
     wall = time.perf_counter() - t0
     print(f"report: {report} ({wall:.0f} s: solves and replays {timing.wall_s:.0f} s on {cfg.workers} workers "
@@ -188,9 +199,12 @@ def cmd_bench(a) -> int:
 
 
 def cmd_sweep(a) -> int:
+    from ..io import check_writable
     from ..validation.sweep import load_sweep, run_sweep
     from ..validation.validate import ValidationConfig
     runs = load_sweep(a.file, ValidationConfig(params=a.params, workers=a.workers, cache_dir=a.cache_dir))
+    check_writable(a.cache_dir, "--cache-dir")         # a read-only cache or --out: refused before any work
+    check_writable(a.out, "--out")
     df, failures, skipped = run_sweep(runs, a.out, a.executor, a.workers, a.scheduler, progress=not a.no_progress,
                                       log=lambda m: print(m, file=sys.stderr))
     print(f"{len(runs)} runs: {skipped} already done, {len(runs) - skipped - len(failures)} run now, "
@@ -321,3 +335,13 @@ def main(argv: list[str] | None = None) -> int:
     except (InputError, MemoryBudgetError) as e:
         print(f"error: {e}", file=sys.stderr)
         return USAGE_ERROR
+    except OSError as e:
+        if e.errno not in _OUTPUT_ERRNOS:
+            raise                                      # anything else is a bug: keep the traceback
+        print(f"error: cannot write {e.filename or 'a file'}: {e.strerror}; nothing was left half-written "
+              f"under a final name", file=sys.stderr)
+        return USAGE_ERROR
+    except KeyboardInterrupt:
+        print("interrupted: nothing was left half-written under a final name (a new run resumes from the cache)",
+              file=sys.stderr)
+        return INTERRUPTED

@@ -104,11 +104,11 @@ def register(sub) -> None:
                                                "steps h and tabulate the results")
     opt.add_cycle(p)
     opt.add_vehicle(p)
-    p.add_argument("--h", type=opt.positive_float("an internal step in seconds", 1.0), nargs="+",
+    p.add_argument("--h", type=opt.internal_step, nargs="+",
                    default=[0.4, 0.2, 0.1, 0.05, 0.01], help="internal steps, s (default 0.4 0.2 0.1 0.05 0.01)")
     p.add_argument("--integrator", nargs="+", choices=("heun", "euler"), default=["heun", "euler"],
                    help="integrators (default heun euler); the first also makes the reference run")
-    p.add_argument("--reference-h", type=opt.positive_float("an internal step in seconds", 1.0), default=0.002,
+    p.add_argument("--reference-h", type=opt.internal_step, default=0.002,
                    help="the reference run's step, s (default 0.002)")
     p.add_argument("--out", default="build/fmu_convergence", help="output folder (default build/fmu_convergence)")
     p.set_defaults(func=cmd_fmu_convergence)

@@ -78,6 +78,19 @@ def positive_float(what: str, hi: float | None = None):
     return parse
 
 
+def internal_step(text: str) -> float:
+    """An FMU internal step within the simulator's own range (the FMU would refuse any other)."""
+    from ..fmu.simulator import h_problem
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    why = h_problem(x)
+    if why:
+        _fail(text, why.removeprefix("expected "))
+    return x
+
+
 def non_negative_float(what: str):
     def parse(text: str) -> float:
         try:
@@ -200,9 +213,11 @@ def add_engine(p: argparse.ArgumentParser) -> None:
 def add_replay(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=("closed", "open"), default="closed",
                    help="replay through the FMU in closed loop (default) or open loop")
-    from ..fmu.simulator import DEFAULT_H
-    p.add_argument("--h", type=positive_float("an internal step in seconds", 1.0), default=DEFAULT_H,
-                   help=f"FMU internal step, s (default {DEFAULT_H:g}, the FMU's; at most 1)")
+    from ..fmu.simulator import DEFAULT_H, H_RANGE, MAX_INTERNAL_STEPS
+    p.add_argument("--h", type=internal_step, default=DEFAULT_H,
+                   help=f"FMU internal step, s (default {DEFAULT_H:g}, the FMU's; the FMU accepts "
+                        f"{H_RANGE[0]:g} to {H_RANGE[1]:g}, and at most {MAX_INTERNAL_STEPS:,} internal steps "
+                        f"per cycle step)")
 
 
 def add_run(p: argparse.ArgumentParser, out: str) -> None:

@@ -67,6 +67,18 @@ MAX_INTERNAL_STEPS = 200_000
 SPEED_CONTROLS = ("drift", "command")
 
 
+def h_problem(h: float, step: float | None = None) -> str | None:
+    """Why ``h`` cannot be the internal step (for communication steps of ``step`` s), or None:
+    the one check the simulator, the FMU and the command line share."""
+    lo, hi = H_RANGE
+    if not (isinstance(h, (int, float)) and math.isfinite(h) and lo <= h <= hi):
+        return f"expected an internal step in [{lo:g}, {hi:g}] s"
+    if step is not None and step / h > MAX_INTERNAL_STEPS:
+        return (f"with {step:g}-s communication steps that is {step / h:.3g} internal steps per step, more than "
+                f"the {MAX_INTERNAL_STEPS:,} the FMU takes; expected h >= {step / MAX_INTERNAL_STEPS:g} s")
+    return None
+
+
 class StepError(ValueError):
     """A communication step cannot be taken (bad input); the message says why."""
 

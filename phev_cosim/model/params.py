@@ -361,9 +361,12 @@ def load_params(path: str | Path | None = None) -> Params:
     else:
         p = Path(path)
         try:
-            text = p.read_text()
+            text = p.read_text(encoding="utf-8")
         except OSError as e:
             raise ParameterError(f"{p}: cannot read ({e.strerror})") from None
+        except UnicodeDecodeError as e:
+            raise ParameterError(f"{p}: not a text file (byte {e.start} is not UTF-8); expected a JSON "
+                                 f"parameter file") from None
         source = str(p)
     try:
         d = json.loads(text)

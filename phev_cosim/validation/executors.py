@@ -33,6 +33,11 @@ def _die_with_parent() -> None:
 
 def _worker_init(threads: int) -> None:
     _die_with_parent()
+    import signal
+    try:                    # Ctrl-C is the parent's to handle (one line); it then stops the workers
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:      # not the main thread (a Dask worker): Dask handles its own
+        pass
     import numba
     numba.set_num_threads(threads)
 
@@ -53,12 +58,19 @@ def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: i
                     yield t, None, e
             return
         threads = max(1, (os.cpu_count() or 1) // workers)
-        with ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init,
-                                 initargs=(threads,)) as ex:
+        ex = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init,
+                                 initargs=(threads,))
+        try:
             futs = {ex.submit(fn, t): t for t in tasks}
             for f in as_completed(futs):
                 err = f.exception()
                 yield futs[f], (None if err else f.result()), err
+        except BaseException:                # Ctrl-C or a closed generator: stop now, not after every task
+            for proc in list(getattr(ex, "_processes", {}).values()):
+                proc.terminate()
+            ex.shutdown(wait=False, cancel_futures=True)
+            raise
+        ex.shutdown()
         return
     yield from _run_dask(fn, tasks, workers, scheduler)
 

@@ -85,6 +85,7 @@ def load_sweep(path: str | Path, base: ValidationConfig) -> list[Run]:
     """Expand a sweep file into runs; refuse, naming the file and key, what cannot run (an
     unknown key, cycle, variant or override key, a mesh or SOC_0 out of range)."""
     from ..dp.variants import variant as variant_by_name
+    from ..fmu.simulator import h_problem
     from ..model.cycles import load_cycle
     from ..model.params import load_params
     path = Path(path)
@@ -107,9 +108,10 @@ def load_sweep(path: str | Path, base: ValidationConfig) -> list[Run]:
     pts = sw.get("soc_points")
     if not (isinstance(cycles, list) and cycles and all(isinstance(c, str) for c in cycles)):
         raise SweepError(f"{path}: sweep.cycles: expected a list of cycle names or files")
+    steps = []
     for c in cycles:
         try:
-            load_cycle(c if Path(c).is_absolute() or not (path.parent / c).exists() else path.parent / c)
+            steps.append(load_cycle(c if Path(c).is_absolute() or not (path.parent / c).exists() else path.parent / c).dt)
         except InputError as e:
             raise SweepError(f"{path}: sweep.cycles: {e}") from None
     if not (isinstance(pts, list) and pts and all(isinstance(n, int) and n >= 22 for n in pts)):
@@ -128,8 +130,9 @@ def load_sweep(path: str | Path, base: ValidationConfig) -> list[Run]:
         raise SweepError(f"{path}: sweep.soc0: expected a list of SOCs within the vehicle's limits "
                          f"[{b.SOC_min:g}, {b.SOC_max:g}]")
     h = sw.get("h", base.h)
-    if not (isinstance(h, (int, float)) and 0 < h <= 1):
-        raise SweepError(f"{path}: sweep.h: expected an internal step in (0, 1] s, got {h!r}")
+    why = h_problem(h, min(steps))
+    if why:
+        raise SweepError(f"{path}: sweep.h = {h!r}: {why}")
     mode = sw.get("mode", base.mode)
     if mode not in ("closed", "open"):
         raise SweepError(f"{path}: sweep.mode: expected 'closed' or 'open', got {mode!r}")

@@ -335,9 +335,10 @@ def config_dict(cfg: ValidationConfig) -> dict:
     return asdict(cfg)
 
 
-def check_config(cfg: ValidationConfig, params) -> None:
+def check_config(cfg: ValidationConfig, params, step: float = 1.0) -> None:
     """Refuse a configuration that cannot run, before any work: SOC_0 outside the vehicle's SOC
-    limits, meshes below their minimum, a non-positive step, an unknown check mode."""
+    limits, meshes below their minimum, an internal step the FMU would refuse for the cycle's
+    ``step`` (s), an unknown check mode."""
     from ..dp.problem import MeshSpec
     b = params.battery
     for s in cfg.soc0s:
@@ -346,8 +347,11 @@ def check_config(cfg: ValidationConfig, params) -> None:
                              f"[{b.SOC_min:g}, {b.SOC_max:g}]")
     for n in cfg.soc_points:
         MeshSpec.check_counts(n_s=n, n_w=cfg.n_w, n_T=cfg.n_T)
-    if not (0 < cfg.h <= 1.0):
-        raise InputError(f"internal step h = {cfg.h:g} s: expected 0 < h <= 1 s")
+    from ..fmu.simulator import h_problem
+    for h in (cfg.h, 2 * cfg.h) if cfg.h_check != "none" else (cfg.h,):   # 2h: the convergence check's
+        why = h_problem(h, step)
+        if why:
+            raise InputError(f"internal step h = {h:g} s{' (twice --h, for --h-check)' if h != cfg.h else ''}: {why}")
     if cfg.h_check not in H_CHECKS:
         raise InputError(f"h check {cfg.h_check!r}: expected one of {', '.join(H_CHECKS)}")
     if cfg.mode not in ("closed", "open"):
