@@ -365,3 +365,46 @@ def test_pruning_waits_for_a_running_validate(tmp_path):
     holder.wait(timeout=60)
     rest = pruner.communicate(timeout=120)[0]
     assert pruner.returncode == 0 and f"removed {entry}" in rest and not entry.exists()
+
+
+NUMBA_SOLVE = textwrap.dedent('''
+    from ddp import solve
+    from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
+    prob = PHEVProblem(load_params(), load_cycle("udds").window(0, 30), MeshSpec(n_s=31, n_T=10))
+    sol = solve(prob, engine="numba")
+    print("solved", float(sol.c2g0.min()))
+''')
+
+
+def test_read_only_home_caches_kernels_in_one_reused_folder(tmp_path):
+    """HOME on a read-only file system (and no XDG_CACHE_HOME or DDP_KERNEL_DIR): the kernels go
+    to ``<tmp>/ddp_kernels_<uid>``, a one-line note says so, and a second process adds no file
+    there (it loads the compiled kernels) and leaves no other kernel folder behind."""
+    home = tmp_path / "home"
+    home.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(home)], capture_output=True, text=True)
+    assert r.returncode == 0, f"cannot mount a file system for this test: {r.stderr}"
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    script = tmp_path / "s.py"
+    script.write_text(NUMBA_SOLVE)
+    env = {k: v for k, v in os.environ.items() if k not in ("XDG_CACHE_HOME", "DDP_KERNEL_DIR")}
+    env.update(HOME=str(home), TMPDIR=str(tmp), NUMBA_NUM_THREADS="1")
+    folder = tmp / f"ddp_kernels_{os.getuid()}"
+    try:
+        outs, listings = [], []
+        for _ in range(2):
+            p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
+            assert p.returncode == 0, p.stderr
+            outs.append(p)
+            listings.append(sorted(str(f.relative_to(folder)) for f in folder.rglob("*")))
+    finally:
+        subprocess.run(["umount", str(home)], check=True)
+    for p in outs:
+        notes = [ln for ln in p.stderr.splitlines() if ln.startswith("note:")]
+        assert notes == [f"note: {home / '.cache' / 'ddp' / 'kernels'} cannot be written; numba kernels are cached "
+                         f"in {folder} instead"], p.stderr
+    assert outs[0].stdout == outs[1].stdout
+    assert any(n.endswith(".nbi") for n in listings[0])               # numba's cache index is there
+    assert listings[0] == listings[1]                                 # reused, nothing compiled again
+    assert sorted(f.name for f in tmp.iterdir()) == [folder.name]     # no per-process folder left

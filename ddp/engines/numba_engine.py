@@ -34,18 +34,40 @@ GENERATOR_VERSION = 1
 
 def kernel_dir() -> Path:
     """Where generated kernel modules and numba's cache of them live: ``$DDP_KERNEL_DIR``, else
-    ``$XDG_CACHE_HOME/ddp/kernels`` (``~/.cache/ddp/kernels``); a temporary folder if neither
-    can be written."""
+    ``$XDG_CACHE_HOME/ddp/kernels`` (``~/.cache/ddp/kernels``). If that cannot be written (a
+    read-only or missing HOME), a fixed folder of this user in the temporary directory,
+    ``ddp_kernels_<uid>``, reused by every later process (one note on stderr says where)."""
     env = os.environ.get("DDP_KERNEL_DIR")
     base = Path(env) if env else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ddp" / "kernels"
+    if _writable(base):
+        return base
+    fallback = Path(tempfile.gettempdir()) / f"ddp_kernels_{os.getuid()}"
+    if _writable(fallback, private=True):
+        _note(f"note: {base} cannot be written; numba kernels are cached in {fallback} instead")
+        return fallback
+    return Path(tempfile.mkdtemp(prefix="ddp_kernels_"))     # compiled again by every process
+
+
+def _writable(d: Path, private: bool = False) -> bool:
+    """Can ``d`` (created if needed) be written? ``private``: and is it this user's alone (a
+    shared temporary directory: another user's folder of that name is not used)."""
     try:
-        base.mkdir(parents=True, exist_ok=True)
-        probe = base / f".probe_{os.getpid()}"
+        d.mkdir(mode=0o700, parents=True, exist_ok=True)
+        if private:
+            st = d.stat()
+            if st.st_uid != os.getuid() or st.st_mode & 0o022:
+                return False
+        probe = d / f".probe_{os.getpid()}"
         probe.write_text("")
         probe.unlink()
-        return base
+        return True
     except OSError:
-        return Path(tempfile.mkdtemp(prefix="ddp_kernels_"))
+        return False
+
+
+@cache
+def _note(msg: str) -> None:
+    print(msg, file=sys.stderr)        # once per process and message
 
 
 def _importable(fn) -> tuple[str, str] | None:
