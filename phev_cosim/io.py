@@ -185,3 +185,37 @@ def _remove_stale_folders(out: Path) -> None:
         with contextlib.suppress(OSError):
             if rx.match(f.name) and f.is_dir() and time.time() - f.stat().st_mtime > STALE_FOLDER_S:
                 shutil.rmtree(f)
+
+
+# -- temporary folders of FMU builds and FMPy extractions ----------------------------------------
+_TEMP_FOLDER = re.compile(r"^phev_(?:fmu|fmpy)_(\d+)_")
+
+
+def temp_folder(kind: str) -> Path:
+    """A new folder ``phev_<kind>_<pid>_*`` in the temporary directory: its name says which
+    process made it, so that :func:`remove_orphaned_temp_folders` can remove it once that process
+    is gone (a kill -9 leaves it behind)."""
+    import tempfile
+    return Path(tempfile.mkdtemp(prefix=f"phev_{kind}_{os.getpid()}_"))
+
+
+def remove_orphaned_temp_folders() -> int:
+    """Remove the ``phev_fmu_*`` and ``phev_fmpy_*`` folders of processes that no longer run (this
+    user's only); returns how many."""
+    import tempfile
+    n = 0
+    root = Path(tempfile.gettempdir())
+    for d in root.glob("phev_*_*_*"):
+        m = _TEMP_FOLDER.match(d.name)
+        if not m or int(m.group(1)) == os.getpid():
+            continue
+        try:
+            if d.stat().st_uid != os.getuid() or not d.is_dir():
+                continue
+            os.kill(int(m.group(1)), 0)          # still running (or a pid reused): keep
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+            n += 1
+        except OSError:
+            pass
+    return n

@@ -408,3 +408,82 @@ def test_read_only_home_caches_kernels_in_one_reused_folder(tmp_path):
     assert any(n.endswith(".nbi") for n in listings[0])               # numba's cache index is there
     assert listings[0] == listings[1]                                 # reused, nothing compiled again
     assert sorted(f.name for f in tmp.iterdir()) == [folder.name]     # no per-process folder left
+
+
+def test_solution_without_the_feasibility_mask_is_set_aside(small, tmp_path):
+    """A nearest-node solution saved without its per-step feasibility mask (which the replay
+    needs): named, set aside, solved again; not a traceback on every later run."""
+    p, _, _ = small
+    prob = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=41, n_T=10))
+    clean, _ = solve_cached(prob, tmp_path / "clean", log=lambda m: None)
+    assert clean.feasible is not None
+    path = solution_path(prob, tmp_path)
+    Solution(clean.policy, clean.c2g0, clean.n1, clean.n2, clean.meta).save(path)
+    warnings = []
+    sol, cached = solve_cached(prob, tmp_path, log=warnings.append)
+    assert not cached and np.array_equal(sol.feasible, clean.feasible) and np.array_equal(sol.policy, clean.policy)
+    assert len(warnings) == 1 and str(path) in warnings[0] and "feasibility mask" in warnings[0], warnings
+    assert list(tmp_path.glob(path.name + ".bad-*"))
+
+
+def _corrupt_first_compressed_member(path: Path) -> str:
+    """Set the first byte of the first deflated member's data to 0xFF (BTYPE = 11, a reserved
+    block type): its CRC check then raises zlib.error, as 39 of 600 single-bit flips did."""
+    with zipfile.ZipFile(path) as z:
+        info = next(i for i in z.infolist() if i.compress_type == zipfile.ZIP_DEFLATED and i.compress_size > 100)
+    data = bytearray(path.read_bytes())
+    name_len, extra_len = (int.from_bytes(data[info.header_offset + k: info.header_offset + k + 2], "little")
+                           for k in (26, 28))
+    data[info.header_offset + 30 + name_len + extra_len] = 0xFF
+    path.write_bytes(bytes(data))
+    return info.filename
+
+
+def test_fmu_with_a_damaged_compressed_member_is_set_aside(tmp_path):
+    import zlib
+    p = load_params()
+    good = cached_fmu(p, tmp_path, log=lambda m: None)
+    member = _corrupt_first_compressed_member(good)
+    with zipfile.ZipFile(good) as z, pytest.raises(zlib.error):
+        z.testzip()                                                   # what escaped before
+    warnings = []
+    again = cached_fmu(p, tmp_path, log=warnings.append)
+    assert again == good and fmu_problem(good, p, _bundle_tag(p)) is None
+    assert len(warnings) == 1 and str(good) in warnings[0] and "set aside" in warnings[0], (member, warnings)
+
+
+ORPHAN = textwrap.dedent('''
+    import sys, time
+    from phev_cosim.io import temp_folder
+    print(temp_folder(sys.argv[1]), flush=True)
+    time.sleep(600)
+''')
+
+
+def test_temp_folders_of_killed_builds_and_replays_are_removed(tmp_path, monkeypatch):
+    """An FMU build's ``phev_fmu_<pid>_*`` or an FMPy extraction's ``phev_fmpy_<pid>_*`` folder
+    left by a process killed with -9 is removed by the next run; a running process's is kept,
+    and so is any other folder in the temporary directory."""
+    import tempfile
+
+    from phev_cosim.io import remove_orphaned_temp_folders
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    script = tmp_path / "o.py"
+    script.write_text(ORPHAN)
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, str(script), kind], stdout=subprocess.PIPE, text=True, env=env)
+             for kind in ("fmu", "fmpy", "fmu")]
+    folders = [Path(pr.stdout.readline().strip()) for pr in procs]
+    other = tmp_path / "tmpabc123"
+    other.mkdir()
+    try:
+        for pr in procs[:2]:
+            pr.kill()
+            pr.wait()
+        assert all(f.is_dir() for f in folders)
+        assert remove_orphaned_temp_folders() == 2
+        assert not folders[0].exists() and not folders[1].exists()
+        assert folders[2].is_dir() and other.is_dir()                 # alive, or not ours
+    finally:
+        procs[2].kill()
+        procs[2].wait()

@@ -19,7 +19,7 @@ from importlib import resources
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from ..io import atomic_file
+from ..io import atomic_file, remove_orphaned_temp_folders, temp_folder
 
 MODEL_NAME = "PhevPowertrain"
 DEFAULT_OUT = Path("build") / f"{MODEL_NAME}.fmu"
@@ -125,8 +125,11 @@ def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = No
         params = load_params(params_file)                    # fail here, not inside a host
     vehicle = vehicle_text(params)
     tag = bundle_tag(vehicle)
-    with tempfile.TemporaryDirectory(prefix="phev_fmu_") as tmp:
-        tmp = Path(tmp)
+    remove_orphaned_temp_folders()                           # what killed builds and replays left
+    tmp = temp_folder("fmu")
+    saved_tempdir = tempfile.tempdir
+    tempfile.tempdir = str(tmp)       # pythonfmu's own temporary folder goes inside ours: one to clean
+    try:
         pkg_name, slave_name = f"phev_cosim_{tag}", f"phev_powertrain_{tag}"
         pkg = tmp / pkg_name
         _copy_package(pkg)
@@ -156,4 +159,7 @@ def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = No
                 info.compress_type = zipfile.ZIP_DEFLATED
                 info.external_attr = 0o644 << 16
                 z.writestr(info, files[n])
+    finally:
+        tempfile.tempdir = saved_tempdir
+        shutil.rmtree(tmp, ignore_errors=True)
     return out

@@ -48,8 +48,11 @@ class FmuRunner:
             fmi2CallbackLoggerTYPE,
         )
 
+        from ..io import temp_folder
+
         self.md = read_model_description(str(self.path))
-        self._unzip = extract(str(self.path))
+        # into a folder named after this process, removed on close or, after a kill, by the next run
+        self._unzip = extract(str(self.path), unzipdir=temp_folder("fmpy"))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.types = {v.name: v.type for v in self.md.modelVariables}
         self.outputs = [v.name for v in self.md.modelVariables if v.causality == "output"]

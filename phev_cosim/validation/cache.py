@@ -20,10 +20,11 @@ import os
 import re
 import time
 import zipfile
+import zlib
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import atomic_write_text, loads_checked
+from ..io import atomic_write_text, loads_checked, remove_orphaned_temp_folders
 
 #: temporaries older than this (s) belong to a crashed writer and are removed by prune()
 STALE_TMP_S = 3600.0
@@ -75,6 +76,7 @@ def open_cache(cache_dir: str | Path) -> Path:
     d = mark_cache(cache_dir)
     for sub, entry in _ENTRIES.items():
         remove_stale_temporaries(d / sub, entry)
+    remove_orphaned_temp_folders()                 # FMU builds and FMPy extractions of killed runs
     return d
 
 
@@ -159,7 +161,7 @@ def fmu_problem(path: Path, params, tag: str) -> str | None:
             bad = z.testzip()
             if bad is not None:
                 return f"damaged member {bad}"
-    except (OSError, zipfile.BadZipFile, ValueError, KeyError) as e:
+    except (OSError, zipfile.BadZipFile, ValueError, KeyError, zlib.error) as e:   # zlib: a damaged compressed member
         return f"unreadable ({type(e).__name__}: {e})"
     return None
 

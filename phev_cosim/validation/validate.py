@@ -110,7 +110,13 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=prin
     path = solution_path(problem, cache_dir)
     if path.exists():
         try:
-            return Solution.load(path, expect=problem.metadata()), True
+            sol = Solution.load(path, expect=problem.metadata())
+            need = {"J": sol.c2g, "L": sol.level} if problem.level_set else {"the per-step feasibility mask": sol.feasible}
+            lacks = [name for name, a in need.items() if a is None]
+            if not lacks:
+                return sol, True
+            why = f"a DDP solution without {' and '.join(lacks)}, which the replay needs"
+            log(f"warning: {set_aside(path, why)}")
         except SolutionMismatch as e:
             log(f"warning: {set_aside(path, str(e))}")
     # a nearest-node replay needs the feasibility of every step, a level-set one J and L
