@@ -487,3 +487,65 @@ def test_temp_folders_of_killed_builds_and_replays_are_removed(tmp_path, monkeyp
     finally:
         procs[2].kill()
         procs[2].wait()
+
+
+def _report(folder: Path, run: str, big: int = 0) -> None:
+    (folder / "results.json").write_text(json.dumps({"run": run}))
+    if big:
+        (folder / "fig.png").write_bytes(os.urandom(big))
+    (folder / "report.md").write_text(f"# run {run}\n")
+
+
+def _runs_in(folder: Path) -> set[str]:
+    return {json.loads((folder / "results.json").read_text())["run"], (folder / "report.md").read_text().split()[-1]}
+
+
+@pytest.mark.parametrize("fault", ["interrupt", "full_disk"])
+def test_output_folder_is_replaced_whole_or_not_at_all(tmp_path, fault):
+    """A report interrupted after results.json (Ctrl-C) or stopped by a full disk leaves the
+    previous folder exactly as it was: never the new results.json beside the old report.md; no
+    staging folder is left behind. A complete one replaces it whole."""
+    from phev_cosim.io import OUTPUT_MARKER, atomic_folder
+    root = tmp_path
+    if fault == "full_disk":
+        root = tmp_path / "tiny"
+        root.mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(root)], capture_output=True, text=True)
+        assert r.returncode == 0, f"cannot mount a small file system for this test: {r.stderr}"
+    out = root / "validation"
+    try:
+        with atomic_folder(out) as stage:
+            _report(stage, "old")
+        assert _runs_in(out) == {"old"} and (out / OUTPUT_MARKER).exists()
+        with pytest.raises(KeyboardInterrupt if fault == "interrupt" else OSError) as e:
+            with atomic_folder(out) as stage:
+                (stage / "results.json").write_text(json.dumps({"run": "new"}))
+                if fault == "interrupt":
+                    raise KeyboardInterrupt
+                _report(stage, "new", big=1 << 20)                   # 1 MiB on a 256 KiB disk
+        if fault == "full_disk":
+            assert e.value.errno == 28
+        assert _runs_in(out) == {"old"}                               # untouched, not mixed
+        assert sorted(f.name for f in root.iterdir()) == ["validation"]
+        with atomic_folder(out) as stage:
+            _report(stage, "new")
+        assert _runs_in(out) == {"new"} and sorted(f.name for f in root.iterdir()) == ["validation"]
+    finally:
+        if fault == "full_disk":
+            subprocess.run(["umount", str(root)], check=True)
+
+
+def test_output_folder_of_someone_else_is_refused(tmp_path):
+    """validate replaces its --out whole, so a folder holding other files is refused before any
+    work; its own earlier report folder (or an empty one) is accepted."""
+    from phev_cosim.errors import InputError
+    from phev_cosim.io import check_output_folder
+    mine = tmp_path / "photos"
+    mine.mkdir()
+    (mine / "holiday.jpg").write_bytes(b"jpg")
+    with pytest.raises(InputError, match="photos: holds files this tool did not write"):
+        check_output_folder(mine)
+    old = tmp_path / "validation"
+    old.mkdir()
+    _report(old, "old")                                             # an earlier version's report
+    assert check_output_folder(old) == old and check_output_folder(tmp_path / "new") == tmp_path / "new"
