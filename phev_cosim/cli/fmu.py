@@ -50,9 +50,10 @@ def cmd_fmu_env(a) -> int:
 
 def cmd_export_crosscheck(a) -> int:
     from ..fmu.crosscheck import open_loop_inputs, write_crosscheck
-    from ..io import atomic_copy
+    from ..io import atomic_copy, check_writable
     from ..model.cycles import load_cycle
     from ..model.params import load_params
+    from ..validation.cache import cache_lock, open_cache
     from ..validation.validate import ValidationConfig, fmu_for, problem_for, solve_cached
     from . import options as opt
     params = load_params(a.params)
@@ -63,16 +64,19 @@ def cmd_export_crosscheck(a) -> int:
         raise InputError(f"--variant {','.join(a.variant)}: export-crosscheck takes one variant")
     cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, cache_dir=a.cache_dir)
     prob = problem_for(cfg, v, a.soc_points, params)
-    sol, _ = solve_cached(prob, a.cache_dir)
-    fmu = fmu_for(prob.params, a.cache_dir)
-    for soc0 in a.soc0:
-        out = Path(a.out) if len(a.soc0) == 1 else Path(a.out) / f"soc{int(round(soc0 * 100)):02d}"
-        steps, start = open_loop_inputs(prob, sol, soc0)
-        files = write_crosscheck(fmu, steps, start, out, h=a.h)
-        atomic_copy(fmu, out / "PhevPowertrain.fmu")
-        for f in files.values():
-            print(f"wrote {f}")
-        print(f"wrote {out / 'PhevPowertrain.fmu'} (the FMU the reference was made with)")
+    check_writable(a.cache_dir, "--cache-dir")         # checked before any work
+    open_cache(a.cache_dir)
+    with cache_lock(a.cache_dir, log=lambda m: print(m, file=sys.stderr)):    # pruning waits meanwhile
+        sol, _ = solve_cached(prob, a.cache_dir)
+        fmu = fmu_for(prob.params, a.cache_dir)
+        for soc0 in a.soc0:
+            out = Path(a.out) if len(a.soc0) == 1 else Path(a.out) / f"soc{int(round(soc0 * 100)):02d}"
+            steps, start = open_loop_inputs(prob, sol, soc0)
+            files = write_crosscheck(fmu, steps, start, out, h=a.h)
+            atomic_copy(fmu, out / "PhevPowertrain.fmu")
+            for f in files.values():
+                print(f"wrote {f}")
+            print(f"wrote {out / 'PhevPowertrain.fmu'} (the FMU the reference was made with)")
     return 0
 
 
