@@ -32,8 +32,9 @@ H_CONVERGENCE_SOC = 0.002
 H_CONVERGENCE_FUEL = 0.01
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
-#: bump when a replay's numbers may change without the FMU or the solution changing
-REPLAY_VERSION = 1
+#: bump when a replay's numbers may change without the FMU or the solution changing, or the file
+#: format does (2: summaries carry a checksum; older ones are left unreachable, not warned about)
+REPLAY_VERSION = 2
 
 
 @dataclass(frozen=True)
