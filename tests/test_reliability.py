@@ -38,7 +38,7 @@ def _same(a: Solution, b: Solution) -> bool:
             and np.array_equal(np.asarray(a.level), np.asarray(b.level)))
 
 
-@pytest.mark.parametrize("damage", ["truncate", "zero", "random", "other_problem"])
+@pytest.mark.parametrize("damage", ["truncate", "zero", "random", "flip", "other_problem"])
 def test_damaged_solution_is_set_aside_and_rebuilt(small, tmp_path, damage):
     p, prob, clean = small
     path = solution_path(prob, tmp_path)
@@ -50,6 +50,14 @@ def test_damaged_solution_is_set_aside_and_rebuilt(small, tmp_path, damage):
         path.write_bytes(b"")
     elif damage == "random":
         path.write_bytes(os.urandom(5000))
+    elif damage == "flip":                       # one bit inside the policy's compressed data: the CRC says so
+        with zipfile.ZipFile(path) as z:
+            info = z.getinfo("policy.npy")
+        data = bytearray(path.read_bytes())
+        name_len, extra_len = (int.from_bytes(data[info.header_offset + k: info.header_offset + k + 2], "little")
+                               for k in (26, 28))
+        data[info.header_offset + 30 + name_len + extra_len + info.compress_size // 2] ^= 0x10
+        path.write_bytes(bytes(data))
     else:
         other = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=41, n_T=10))
         sol, _ = solve_cached(other, tmp_path / "o", log=lambda m: None)
