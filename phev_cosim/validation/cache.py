@@ -24,7 +24,7 @@ import zlib
 from pathlib import Path
 
 from ..errors import InputError
-from ..io import atomic_write_text, loads_checked, remove_orphaned_temp_folders
+from ..io import loads_checked, remove_orphaned_temp_folders
 
 #: temporaries older than this (s) belong to a crashed writer and are removed by prune()
 STALE_TMP_S = 3600.0
@@ -63,10 +63,13 @@ def remove_stale_temporaries(folder: str | Path, names: re.Pattern | None = None
 def mark_cache(cache_dir: str | Path) -> Path:
     """Make ``cache_dir`` (created if needed) a cache of this tool: write its marker if absent."""
     d = Path(cache_dir)
-    marker = d / MARKER
-    if not marker.exists():
-        atomic_write_text(marker, json.dumps({"what": "phev-cosim cache: DDP solutions, FMUs, replay summaries",
-                                              "layout": 1}) + "\n")
+    d.mkdir(parents=True, exist_ok=True)
+    try:        # created once and never replaced: the lock lives on this file (its inode)
+        fd = os.open(d / MARKER, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:
+        return d
+    with os.fdopen(fd, "w") as f:
+        f.write(json.dumps({"what": "phev-cosim cache: DDP solutions, FMUs, replay summaries", "layout": 1}) + "\n")
     return d
 
 
