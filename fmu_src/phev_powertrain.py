@@ -299,7 +299,8 @@ class PhevPowertrain(Fmi2Slave):
         if self._phase != "stepping":
             why = {"instantiated": "before initialization", "initialization": "before exitInitializationMode",
                    "terminated": "after terminate",
-                   "failed": "after a failed initialization (see the error logged then)"}.get(self._phase, self._phase)
+                   "failed": "after a failed initialization or step (see the error logged then)"}.get(self._phase,
+                                                                                                        self._phase)
             self._refuse(f"doStep at t = {current_time:g} s refused: called {why}")
             return False
         if self._state_refused:
@@ -320,6 +321,10 @@ class PhevPowertrain(Fmi2Slave):
                               float(self.omega_ce_cmd))
         except StepError as e:
             self._refuse(f"doStep at t = {current_time:g} s refused: {e}")
+            return False
+        except Exception as e:          # a bug: never raise into the C layer (module docstring)
+            self._phase = "failed"      # the state may be half-updated: no further steps
+            self._refuse(f"doStep at t = {current_time:g} s failed: {type(e).__name__}: {e}; the FMU stops")
             return False
         return True
 
