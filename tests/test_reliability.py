@@ -1,6 +1,7 @@
 """Faults injected on purpose: a writer killed mid-write, damaged and foreign cache files, two
 writers at once, a full file system, the parent of worker processes killed. After each, the next
 run must succeed with the clean run's numbers (docs/reliability.md)."""
+import json
 import os
 import signal
 import subprocess
@@ -16,7 +17,7 @@ import pytest
 from ddp import Solution
 from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
 from phev_cosim.dp.variants import RECOMMENDED
-from phev_cosim.validation.cache import cached_fmu, fmu_problem, prune
+from phev_cosim.validation.cache import MARKER, cached_fmu, fmu_problem, mark_cache, open_cache, prune
 from phev_cosim.validation.validate import solution_path, solve_cached
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,7 +38,7 @@ def _same(a: Solution, b: Solution) -> bool:
             and np.array_equal(np.asarray(a.level), np.asarray(b.level)))
 
 
-@pytest.mark.parametrize("damage", ["truncate", "zero", "random", "other_problem"])
+@pytest.mark.parametrize("damage", ["truncate", "zero", "random", "flip", "other_problem"])
 def test_damaged_solution_is_set_aside_and_rebuilt(small, tmp_path, damage):
     p, prob, clean = small
     path = solution_path(prob, tmp_path)
@@ -49,6 +50,14 @@ def test_damaged_solution_is_set_aside_and_rebuilt(small, tmp_path, damage):
         path.write_bytes(b"")
     elif damage == "random":
         path.write_bytes(os.urandom(5000))
+    elif damage == "flip":                       # one bit inside the policy's compressed data: the CRC says so
+        with zipfile.ZipFile(path) as z:
+            info = z.getinfo("policy.npy")
+        data = bytearray(path.read_bytes())
+        name_len, extra_len = (int.from_bytes(data[info.header_offset + k: info.header_offset + k + 2], "little")
+                               for k in (26, 28))
+        data[info.header_offset + 30 + name_len + extra_len + info.compress_size // 2] ^= 0x10
+        path.write_bytes(bytes(data))
     else:
         other = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=41, n_T=10))
         sol, _ = solve_cached(other, tmp_path / "o", log=lambda m: None)
@@ -75,19 +84,20 @@ KILLED_WRITER = textwrap.dedent('''
 def test_writer_killed_mid_write_leaves_no_file_under_the_name(tmp_path):
     script = tmp_path / "w.py"
     script.write_text(KILLED_WRITER)
-    target = tmp_path / "cache" / "ddp_x.npz"
+    target = tmp_path / "cache" / "ddp_0a1b.npz"
     proc = subprocess.Popen([sys.executable, str(script), str(target)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == "writing"
     deadline = time.time() + 60
-    while not list(target.parent.glob(".ddp_x.npz.*.tmp")) and time.time() < deadline:
+    while not list(target.parent.glob(".ddp_0a1b.npz.*.tmp")) and time.time() < deadline:
         time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert list(target.parent.glob(".ddp_x.npz.*.tmp")), "the writer was not caught writing"
+    assert list(target.parent.glob(".ddp_0a1b.npz.*.tmp")), "the writer was not caught writing"
     assert not target.exists()                                       # never a partial file under the name
     # the leftover is removed by the cache's prune once stale
     for f in target.parent.glob("*.tmp"):
         os.utime(f, (time.time() - 7200, time.time() - 7200))
+    mark_cache(target.parent)
     res = prune(target.parent, log=lambda m: None)
     assert res["removed"] == 1 and not list(target.parent.glob("*.tmp"))
 
@@ -222,7 +232,7 @@ def _state(pid: int) -> str:
 
 def test_prune_size_policy(small, tmp_path):
     p, prob, clean = small
-    cache = tmp_path / "c"
+    cache = mark_cache(tmp_path / "c")
     for i in range(4):
         clean.save(cache / f"ddp_{i}.npz")
         os.utime(cache / f"ddp_{i}.npz", (time.time() - 1000 * (4 - i), time.time() - 1000 * (4 - i)))
@@ -230,6 +240,320 @@ def test_prune_size_policy(small, tmp_path):
     (cache / "PhevPowertrain_abc_0000000000.fmu").write_bytes(b"old code")
     size = (cache / "ddp_0.npz").stat().st_size
     res = prune(cache, max_bytes=2 * size + 10, log=lambda m: None)
-    left = sorted(f.name for f in cache.iterdir())
+    left = sorted(f.name for f in cache.iterdir() if f.name != MARKER)
     assert left == ["ddp_2.npz", "ddp_3.npz"], left                # least recently used went first
     assert res["removed"] == 4
+
+
+@pytest.fixture(scope="module")
+def short_cycle(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cyc")
+    cyc = d / "short.csv"
+    rows = ["time_s,speed_mps"] + [f"{t},{min(t, 40) * 0.3 if t < 80 else max(0.0, 12 - (t - 80) * 0.3)}"
+                                   for t in range(121)]
+    cyc.write_text("\n".join(rows) + "\n")
+    return cyc
+
+
+def _tiny_validation(cycle, cache):
+    from phev_cosim.dp.variants import THESIS
+    from phev_cosim.validation.validate import ValidationConfig
+    return ValidationConfig(cycle=str(cycle), soc_points=(41,), soc0s=(0.8,), variants=(THESIS,), h_check="none",
+                            n_T=10, workers=1, cache_dir=str(cache))
+
+
+@pytest.mark.parametrize("damage", ["digit", "empty_object", "not_json"])
+def test_edited_or_damaged_replay_summary_is_set_aside_and_recomputed(short_cycle, tmp_path, damage):
+    """A replay summary with one digit changed (as a 0.4048 that became 0.4748), an empty object or
+    no JSON at all fails its checksum: named, set aside, replayed again with the clean numbers."""
+    from phev_cosim.validation.validate import run_validation
+    cfg = _tiny_validation(short_cycle, tmp_path / "cache")
+    first, _, _ = run_validation(cfg, progress=False, log=lambda m: None)
+    (path,) = (tmp_path / "cache" / "replays").glob("*.json")
+    text = path.read_text()
+    dep = json.loads(text)["summary"]["fmu_soc_depletion"]
+    if damage == "digit":
+        s = repr(dep)
+        changed = s[:4] + str((int(s[4]) + 7) % 10) + s[5:]
+        assert changed != s and text.count(s) >= 1
+        path.write_text(text.replace(s, changed, 1))
+    else:
+        path.write_text("{}" if damage == "empty_object" else "\x00\x01 not json")
+    warnings = []
+    again, _, _ = run_validation(cfg, progress=False, log=warnings.append)
+    assert len(warnings) == 1 and str(path) in warnings[0] and "set aside" in warnings[0], warnings
+    assert not again["replay_cached"].any()                          # replayed again, not reused
+    assert again["fmu_soc_depletion"].tolist() == first["fmu_soc_depletion"].tolist() == [dep]
+    assert list(path.parent.glob(path.name + ".bad-*"))
+
+
+def _old(f: Path) -> Path:
+    os.utime(f, (time.time() - 7200, time.time() - 7200))
+    return f
+
+
+def test_cache_command_touches_only_the_files_it_made(tmp_path, capsys):
+    """A folder that is not a cache is refused untouched (exit 2), even with --max-size 1KB over a
+    report and files named like cache files; in a marked cache only this tool's files go, and the
+    paths printed are the removed files' real paths."""
+    from phev_cosim.cli import main
+    d = tmp_path / "build"
+    user = [d / "validation" / "report.md", d / "validation" / "results.json", d / "mine.bad-keep",
+            d / "old" / "PhevPowertrain_abc_0000000000.fmu", d / "notes.txt", d / "scratch.tmp",
+            d / "replays" / "notes.json.bad-20260101T000000-1"]
+    for f in user:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_bytes(b"user data " * 200)
+        _old(f)
+    assert main(["cache", "--cache-dir", str(d), "--max-size", "1KB"]) == 2
+    assert "not a phev-cosim cache" in capsys.readouterr().err
+    assert all(f.exists() for f in user)
+    open_cache(d)                                   # what validate does on first use
+    ours = [d / "ddp_0123abcd.npz", d / "replays" / "0123abcd.json", d / "ddp_0123abcd.npz.bad-20260101T000000-7",
+            d / "PhevPowertrain_0123456789ab_00000000.fmu", d / ".ddp_99.npz.123.a.tmp",
+            d / "replays" / ".0a.json.123.b.tmp"]
+    for f in ours:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        if not f.exists():
+            f.write_bytes(b"cache data " * 200)
+        _old(f)
+    assert main(["cache", "--cache-dir", str(d), "--max-size", "1KB"]) == 0
+    out = capsys.readouterr().out
+    assert all(f.exists() for f in user), [f for f in user if not f.exists()]
+    assert not any(f.exists() for f in ours), [f for f in ours if f.exists()]
+    assert sorted(line.removeprefix("removed ") for line in out.splitlines() if line.startswith("removed ")) \
+        == sorted(str(f) for f in ours)
+
+
+def _old_file(f: Path) -> Path:
+    f.parent.mkdir(parents=True, exist_ok=True)
+    f.write_bytes(b"user temporary")
+    return f
+
+
+def test_only_this_tools_temporaries_are_cleaned(tmp_path):
+    """Opening a cache removes stale temporaries of its own entries only: a user's old ``*.tmp``
+    beside them or below them stays."""
+    d = tmp_path / "cache"
+    (d / "sub").mkdir(parents=True)
+    own = [_old(_old_file(d / ".ddp_ab.npz.12.3.tmp")), _old(_old_file(d / "replays" / ".ab.json.12.4.tmp"))]
+    theirs = [_old(_old_file(d / "notes.tmp")), _old(_old_file(d / ".draft.txt.12.3.tmp")),
+              _old(_old_file(d / "sub" / ".ddp_ab.npz.12.3.tmp")), _old(_old_file(d / "sub" / "x.tmp"))]
+    fresh = _old_file(d / ".ddp_cd.npz.12.5.tmp")                    # a writer may still be at work
+    open_cache(d)
+    assert not any(f.exists() for f in own) and all(f.exists() for f in theirs) and fresh.exists()
+
+
+HOLDER = textwrap.dedent('''
+    import sys
+    from phev_cosim.validation.cache import cache_lock
+    with cache_lock(sys.argv[1]):        # what a running validate or sweep holds
+        print("holding", flush=True)
+        sys.stdin.read()
+''')
+
+
+def test_pruning_waits_for_a_running_validate(tmp_path):
+    """While a process holds the cache's shared lock (as validate and sweep do for their whole
+    run), ``cache`` says it waits and removes nothing; once the lock is released it prunes."""
+    d = open_cache(tmp_path / "cache")
+    entry = d / "ddp_0abc.npz"
+    entry.write_bytes(b"x" * 5000)
+    script = tmp_path / "hold.py"
+    script.write_text(HOLDER)
+    holder = subprocess.Popen([sys.executable, str(script), str(d)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                              text=True)
+    assert holder.stdout.readline().strip() == "holding"
+    pruner = subprocess.Popen([sys.executable, "-m", "phev_cosim", "cache", "--cache-dir", str(d), "--max-size", "1KB"],
+                              stdout=subprocess.PIPE, text=True, cwd=ROOT)
+    first = pruner.stdout.readline()
+    assert "in use by a running validate or sweep; waiting" in first, first
+    assert entry.exists()                                            # nothing removed while held
+    holder.stdin.close()
+    holder.wait(timeout=60)
+    rest = pruner.communicate(timeout=120)[0]
+    assert pruner.returncode == 0 and f"removed {entry}" in rest and not entry.exists()
+
+
+NUMBA_SOLVE = textwrap.dedent('''
+    from ddp import solve
+    from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
+    prob = PHEVProblem(load_params(), load_cycle("udds").window(0, 30), MeshSpec(n_s=31, n_T=10))
+    sol = solve(prob, engine="numba")
+    print("solved", float(sol.c2g0.min()))
+''')
+
+
+def test_read_only_home_caches_kernels_in_one_reused_folder(tmp_path):
+    """HOME on a read-only file system (and no XDG_CACHE_HOME or DDP_KERNEL_DIR): the kernels go
+    to ``<tmp>/ddp_kernels_<uid>``, a one-line note says so, and a second process adds no file
+    there (it loads the compiled kernels) and leaves no other kernel folder behind."""
+    home = tmp_path / "home"
+    home.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(home)], capture_output=True, text=True)
+    assert r.returncode == 0, f"cannot mount a file system for this test: {r.stderr}"
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    script = tmp_path / "s.py"
+    script.write_text(NUMBA_SOLVE)
+    env = {k: v for k, v in os.environ.items() if k not in ("XDG_CACHE_HOME", "DDP_KERNEL_DIR")}
+    env.update(HOME=str(home), TMPDIR=str(tmp), NUMBA_NUM_THREADS="1")
+    folder = tmp / f"ddp_kernels_{os.getuid()}"
+    try:
+        outs, listings = [], []
+        for _ in range(2):
+            p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
+            assert p.returncode == 0, p.stderr
+            outs.append(p)
+            listings.append(sorted(str(f.relative_to(folder)) for f in folder.rglob("*")))
+    finally:
+        subprocess.run(["umount", str(home)], check=True)
+    for p in outs:
+        notes = [ln for ln in p.stderr.splitlines() if ln.startswith("note:")]
+        assert notes == [f"note: {home / '.cache' / 'ddp' / 'kernels'} cannot be written; numba kernels are cached "
+                         f"in {folder} instead"], p.stderr
+    assert outs[0].stdout == outs[1].stdout
+    assert any(n.endswith(".nbi") for n in listings[0])               # numba's cache index is there
+    assert listings[0] == listings[1]                                 # reused, nothing compiled again
+    assert sorted(f.name for f in tmp.iterdir()) == [folder.name]     # no per-process folder left
+
+
+def test_solution_without_the_feasibility_mask_is_set_aside(small, tmp_path):
+    """A nearest-node solution saved without its per-step feasibility mask (which the replay
+    needs): named, set aside, solved again; not a traceback on every later run."""
+    p, _, _ = small
+    prob = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=41, n_T=10))
+    clean, _ = solve_cached(prob, tmp_path / "clean", log=lambda m: None)
+    assert clean.feasible is not None
+    path = solution_path(prob, tmp_path)
+    Solution(clean.policy, clean.c2g0, clean.n1, clean.n2, clean.meta).save(path)
+    warnings = []
+    sol, cached = solve_cached(prob, tmp_path, log=warnings.append)
+    assert not cached and np.array_equal(sol.feasible, clean.feasible) and np.array_equal(sol.policy, clean.policy)
+    assert len(warnings) == 1 and str(path) in warnings[0] and "feasibility mask" in warnings[0], warnings
+    assert list(tmp_path.glob(path.name + ".bad-*"))
+
+
+def _corrupt_first_compressed_member(path: Path) -> str:
+    """Set the first byte of the first deflated member's data to 0xFF (BTYPE = 11, a reserved
+    block type): its CRC check then raises zlib.error, as 39 of 600 single-bit flips did."""
+    with zipfile.ZipFile(path) as z:
+        info = next(i for i in z.infolist() if i.compress_type == zipfile.ZIP_DEFLATED and i.compress_size > 100)
+    data = bytearray(path.read_bytes())
+    name_len, extra_len = (int.from_bytes(data[info.header_offset + k: info.header_offset + k + 2], "little")
+                           for k in (26, 28))
+    data[info.header_offset + 30 + name_len + extra_len] = 0xFF
+    path.write_bytes(bytes(data))
+    return info.filename
+
+
+def test_fmu_with_a_damaged_compressed_member_is_set_aside(tmp_path):
+    import zlib
+    p = load_params()
+    good = cached_fmu(p, tmp_path, log=lambda m: None)
+    member = _corrupt_first_compressed_member(good)
+    with zipfile.ZipFile(good) as z, pytest.raises(zlib.error):
+        z.testzip()                                                   # what escaped before
+    warnings = []
+    again = cached_fmu(p, tmp_path, log=warnings.append)
+    assert again == good and fmu_problem(good, p, _bundle_tag(p)) is None
+    assert len(warnings) == 1 and str(good) in warnings[0] and "set aside" in warnings[0], (member, warnings)
+
+
+ORPHAN = textwrap.dedent('''
+    import sys, time
+    from phev_cosim.io import temp_folder
+    print(temp_folder(sys.argv[1]), flush=True)
+    time.sleep(600)
+''')
+
+
+def test_temp_folders_of_killed_builds_and_replays_are_removed(tmp_path, monkeypatch):
+    """An FMU build's ``phev_fmu_<pid>_*`` or an FMPy extraction's ``phev_fmpy_<pid>_*`` folder
+    left by a process killed with -9 is removed by the next run; a running process's is kept,
+    and so is any other folder in the temporary directory."""
+    import tempfile
+
+    from phev_cosim.io import remove_orphaned_temp_folders
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    script = tmp_path / "o.py"
+    script.write_text(ORPHAN)
+    env = {**os.environ, "TMPDIR": str(tmp_path)}
+    procs = [subprocess.Popen([sys.executable, str(script), kind], stdout=subprocess.PIPE, text=True, env=env)
+             for kind in ("fmu", "fmpy", "fmu")]
+    folders = [Path(pr.stdout.readline().strip()) for pr in procs]
+    other = tmp_path / "tmpabc123"
+    other.mkdir()
+    try:
+        for pr in procs[:2]:
+            pr.kill()
+            pr.wait()
+        assert all(f.is_dir() for f in folders)
+        assert remove_orphaned_temp_folders() == 2
+        assert not folders[0].exists() and not folders[1].exists()
+        assert folders[2].is_dir() and other.is_dir()                 # alive, or not ours
+    finally:
+        procs[2].kill()
+        procs[2].wait()
+
+
+def _report(folder: Path, run: str, big: int = 0) -> None:
+    (folder / "results.json").write_text(json.dumps({"run": run}))
+    if big:
+        (folder / "fig.png").write_bytes(os.urandom(big))
+    (folder / "report.md").write_text(f"# run {run}\n")
+
+
+def _runs_in(folder: Path) -> set[str]:
+    return {json.loads((folder / "results.json").read_text())["run"], (folder / "report.md").read_text().split()[-1]}
+
+
+@pytest.mark.parametrize("fault", ["interrupt", "full_disk"])
+def test_output_folder_is_replaced_whole_or_not_at_all(tmp_path, fault):
+    """A report interrupted after results.json (Ctrl-C) or stopped by a full disk leaves the
+    previous folder exactly as it was: never the new results.json beside the old report.md; no
+    staging folder is left behind. A complete one replaces it whole."""
+    from phev_cosim.io import OUTPUT_MARKER, atomic_folder
+    root = tmp_path
+    if fault == "full_disk":
+        root = tmp_path / "tiny"
+        root.mkdir()
+        r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(root)], capture_output=True, text=True)
+        assert r.returncode == 0, f"cannot mount a small file system for this test: {r.stderr}"
+    out = root / "validation"
+    try:
+        with atomic_folder(out) as stage:
+            _report(stage, "old")
+        assert _runs_in(out) == {"old"} and (out / OUTPUT_MARKER).exists()
+        with pytest.raises(KeyboardInterrupt if fault == "interrupt" else OSError) as e:
+            with atomic_folder(out) as stage:
+                (stage / "results.json").write_text(json.dumps({"run": "new"}))
+                if fault == "interrupt":
+                    raise KeyboardInterrupt
+                _report(stage, "new", big=1 << 20)                   # 1 MiB on a 256 KiB disk
+        if fault == "full_disk":
+            assert e.value.errno == 28
+        assert _runs_in(out) == {"old"}                               # untouched, not mixed
+        assert sorted(f.name for f in root.iterdir()) == ["validation"]
+        with atomic_folder(out) as stage:
+            _report(stage, "new")
+        assert _runs_in(out) == {"new"} and sorted(f.name for f in root.iterdir()) == ["validation"]
+    finally:
+        if fault == "full_disk":
+            subprocess.run(["umount", str(root)], check=True)
+
+
+def test_output_folder_of_someone_else_is_refused(tmp_path):
+    """validate replaces its --out whole, so a folder holding other files is refused before any
+    work; its own earlier report folder (or an empty one) is accepted."""
+    from phev_cosim.errors import InputError
+    from phev_cosim.io import check_output_folder
+    mine = tmp_path / "photos"
+    mine.mkdir()
+    (mine / "holiday.jpg").write_bytes(b"jpg")
+    with pytest.raises(InputError, match="photos: holds files this tool did not write"):
+        check_output_folder(mine)
+    old = tmp_path / "validation"
+    old.mkdir()
+    _report(old, "old")                                             # an earlier version's report
+    assert check_output_folder(old) == old and check_output_folder(tmp_path / "new") == tmp_path / "new"

@@ -22,8 +22,8 @@ def cmd_build_fmu(a) -> int:
 def cmd_fmu_convergence(a) -> int:
     from ..fmu.build import build_fmu
     from ..fmu.convergence import convergence_markdown, h_convergence
+    from ..io import atomic_write_text
     from ..model.cycles import load_cycle
-    from ..validation.cache import atomic_write_text
     from .commands import _command_line, machine_description
     cycle = load_cycle(a.cycle, unit=a.cycle_unit)
     out = Path(a.out)
@@ -50,9 +50,10 @@ def cmd_fmu_env(a) -> int:
 
 def cmd_export_crosscheck(a) -> int:
     from ..fmu.crosscheck import open_loop_inputs, write_crosscheck
+    from ..io import atomic_copy, check_writable
     from ..model.cycles import load_cycle
     from ..model.params import load_params
-    from ..validation.cache import atomic_copy
+    from ..validation.cache import cache_lock, open_cache
     from ..validation.validate import ValidationConfig, fmu_for, problem_for, solve_cached
     from . import options as opt
     params = load_params(a.params)
@@ -63,16 +64,19 @@ def cmd_export_crosscheck(a) -> int:
         raise InputError(f"--variant {','.join(a.variant)}: export-crosscheck takes one variant")
     cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, cache_dir=a.cache_dir)
     prob = problem_for(cfg, v, a.soc_points, params)
-    sol, _ = solve_cached(prob, a.cache_dir)
-    fmu = fmu_for(prob.params, a.cache_dir)
-    for soc0 in a.soc0:
-        out = Path(a.out) if len(a.soc0) == 1 else Path(a.out) / f"soc{int(round(soc0 * 100)):02d}"
-        steps, start = open_loop_inputs(prob, sol, soc0)
-        files = write_crosscheck(fmu, steps, start, out, h=a.h)
-        atomic_copy(fmu, out / "PhevPowertrain.fmu")
-        for f in files.values():
-            print(f"wrote {f}")
-        print(f"wrote {out / 'PhevPowertrain.fmu'} (the FMU the reference was made with)")
+    check_writable(a.cache_dir, "--cache-dir")         # checked before any work
+    open_cache(a.cache_dir)
+    with cache_lock(a.cache_dir, log=lambda m: print(m, file=sys.stderr)):    # pruning waits meanwhile
+        sol, _ = solve_cached(prob, a.cache_dir)
+        fmu = fmu_for(prob.params, a.cache_dir)
+        for soc0 in a.soc0:
+            out = Path(a.out) if len(a.soc0) == 1 else Path(a.out) / f"soc{int(round(soc0 * 100)):02d}"
+            steps, start = open_loop_inputs(prob, sol, soc0)
+            files = write_crosscheck(fmu, steps, start, out, h=a.h)
+            atomic_copy(fmu, out / "PhevPowertrain.fmu")
+            for f in files.values():
+                print(f"wrote {f}")
+            print(f"wrote {out / 'PhevPowertrain.fmu'} (the FMU the reference was made with)")
     return 0
 
 
@@ -104,11 +108,11 @@ def register(sub) -> None:
                                                "steps h and tabulate the results")
     opt.add_cycle(p)
     opt.add_vehicle(p)
-    p.add_argument("--h", type=opt.positive_float("an internal step in seconds", 1.0), nargs="+",
+    p.add_argument("--h", type=opt.internal_step, nargs="+",
                    default=[0.4, 0.2, 0.1, 0.05, 0.01], help="internal steps, s (default 0.4 0.2 0.1 0.05 0.01)")
     p.add_argument("--integrator", nargs="+", choices=("heun", "euler"), default=["heun", "euler"],
                    help="integrators (default heun euler); the first also makes the reference run")
-    p.add_argument("--reference-h", type=opt.positive_float("an internal step in seconds", 1.0), default=0.002,
+    p.add_argument("--reference-h", type=opt.internal_step, default=0.002,
                    help="the reference run's step, s (default 0.002)")
     p.add_argument("--out", default="build/fmu_convergence", help="output folder (default build/fmu_convergence)")
     p.set_defaults(func=cmd_fmu_convergence)

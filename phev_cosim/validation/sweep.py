@@ -15,14 +15,17 @@ The grid comes from a small TOML file::
 
 Each run (cycle x vehicle x DDP variant x mesh) solves the DDP and replays every SOC_0 through
 the FMU; its id covers everything its result depends on. Its
-summary is written to ``<out>/runs/<run id>.json`` as soon as it finishes, so a sweep that is
-started again skips the runs already done (resume). A failed run is reported with its parameters
+summary is written to ``<out>/runs/<run id>.json`` (with a checksum) as soon as it finishes, so a
+sweep that is started again skips the runs already done (resume); a run file that fails its
+checksum is set aside and the run done again. A failed run is reported with its parameters
 in ``<out>/failed.json``; the other runs still finish.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import re
 import time
 import tomllib
 from dataclasses import dataclass, replace
@@ -32,7 +35,8 @@ import pandas as pd
 
 from ..dp.variants import Variant
 from ..errors import InputError
-from .cache import atomic_write_text, read_json_or_none
+from ..io import atomic_write_text, dumps_checked
+from .cache import read_json_or_none
 from .validate import ValidationConfig, _replays, fmu_for, load_vehicle, problem_for, solution_path, solve_cached
 
 
@@ -62,9 +66,15 @@ class Run:
 def run_id(cfg: ValidationConfig, vehicle: str, n_s: int) -> str:
     """A readable prefix and a hash of everything the run's result depends on (cycle, vehicle and
     overrides, variant switches, meshes, SOC_0, h, replay mode), so that a changed setting is
-    never answered by an old result."""
+    never answered by an old result. Input files count by their content, not their path: a
+    vehicle JSON or cycle CSV edited in place gives a new id."""
+    from ..io import file_sha256
+    from ..model.params import load_params
     v = cfg.variants[0]
-    blob = json.dumps({"cycle": cfg.cycle, "unit": cfg.cycle_unit, "params": cfg.params,
+    cycle_file = Path(cfg.cycle)
+    blob = json.dumps({"cycle": cycle_file.name if cycle_file.is_file() else cfg.cycle,
+                       "cycle_sha256": file_sha256(cycle_file) if cycle_file.is_file() else None,
+                       "unit": cfg.cycle_unit, "params_sha256": load_params(cfg.params).sha256,
                        "overrides": list(cfg.param_overrides), "variant": v.switches(), "n_s": n_s,
                        "n_w": cfg.n_w, "n_T": cfg.n_T, "soc0": list(cfg.soc0s), "h": cfg.h, "mode": cfg.mode},
                       sort_keys=True)
@@ -75,6 +85,7 @@ def load_sweep(path: str | Path, base: ValidationConfig) -> list[Run]:
     """Expand a sweep file into runs; refuse, naming the file and key, what cannot run (an
     unknown key, cycle, variant or override key, a mesh or SOC_0 out of range)."""
     from ..dp.variants import variant as variant_by_name
+    from ..fmu.simulator import h_problem
     from ..model.cycles import load_cycle
     from ..model.params import load_params
     path = Path(path)
@@ -97,9 +108,10 @@ def load_sweep(path: str | Path, base: ValidationConfig) -> list[Run]:
     pts = sw.get("soc_points")
     if not (isinstance(cycles, list) and cycles and all(isinstance(c, str) for c in cycles)):
         raise SweepError(f"{path}: sweep.cycles: expected a list of cycle names or files")
+    steps = []
     for c in cycles:
         try:
-            load_cycle(c if Path(c).is_absolute() or not (path.parent / c).exists() else path.parent / c)
+            steps.append(load_cycle(c if Path(c).is_absolute() or not (path.parent / c).exists() else path.parent / c).dt)
         except InputError as e:
             raise SweepError(f"{path}: sweep.cycles: {e}") from None
     if not (isinstance(pts, list) and pts and all(isinstance(n, int) and n >= 22 for n in pts)):
@@ -118,8 +130,9 @@ def load_sweep(path: str | Path, base: ValidationConfig) -> list[Run]:
         raise SweepError(f"{path}: sweep.soc0: expected a list of SOCs within the vehicle's limits "
                          f"[{b.SOC_min:g}, {b.SOC_max:g}]")
     h = sw.get("h", base.h)
-    if not (isinstance(h, (int, float)) and 0 < h <= 1):
-        raise SweepError(f"{path}: sweep.h: expected an internal step in (0, 1] s, got {h!r}")
+    why = h_problem(h, min(steps))
+    if why:
+        raise SweepError(f"{path}: sweep.h = {h!r}: {why}")
     mode = sw.get("mode", base.mode)
     if mode not in ("closed", "open"):
         raise SweepError(f"{path}: sweep.mode: expected 'closed' or 'open', got {mode!r}")
@@ -173,12 +186,30 @@ def run_sweep(runs: list[Run], out: str | Path, executor: str = "local", workers
     A run's result is written to ``<out>/runs/<run id>.json`` as soon as it finishes (atomically);
     a damaged run file is set aside with a warning and the run done again.
     """
+    from .cache import cache_lock, open_cache
+    caches = sorted({r.cfg.cache_dir for r in runs})
+    for c in caches:
+        open_cache(c)
+    with contextlib.ExitStack() as stack:   # pruning a cache waits while the sweep uses it
+        for c in caches:
+            stack.enter_context(cache_lock(c, log=log))
+        return _run_sweep(runs, Path(out), executor, workers, scheduler, progress, log)
+
+
+#: what a sweep writes into its folder (the only temporaries it cleans up there)
+_SWEEP_FILES = re.compile(r"^(?:failed\.json|results\.csv)$")
+_RUN_FILES = re.compile(r"^.+\.json$")
+
+
+def _run_sweep(runs: list[Run], out: Path, executor: str, workers: int, scheduler: str | None, progress: bool,
+               log) -> tuple[pd.DataFrame, list[dict], int]:
     from .cache import remove_stale_temporaries
     from .executors import run_tasks
-    out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(out)
-    done = {r.run_id: read_json_or_none(out / "runs" / f"{r.run_id}.json", log=log) for r in runs}
+    remove_stale_temporaries(out, _SWEEP_FILES)
+    remove_stale_temporaries(out / "runs", _RUN_FILES)
+    done = {r.run_id: read_json_or_none(out / "runs" / f"{r.run_id}.json", log=log, need=("rows", "run_id"))
+            for r in runs}
     todo = [r for r in runs if done[r.run_id] is None]
     skipped = len(runs) - len(todo)
     failures = []
@@ -188,7 +219,7 @@ def run_sweep(runs: list[Run], out: str | Path, executor: str = "local", workers
         bar = tqdm(total=len(todo), desc="sweep", unit="run")
     for run, res, err in run_tasks(_run, todo, executor, workers, scheduler):
         if err is None:
-            atomic_write_text(out / "runs" / f"{run.run_id}.json", json.dumps(res, default=float, indent=1))
+            atomic_write_text(out / "runs" / f"{run.run_id}.json", dumps_checked(res, default=float, indent=1))
             done[run.run_id] = res
         else:
             failures.append({**run.describe(), "error": f"{type(err).__name__}: {err}"})

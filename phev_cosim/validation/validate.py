@@ -23,7 +23,8 @@ import pandas as pd
 from ..dp.variants import RECOMMENDED, THESIS, Variant
 from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
-from .cache import atomic_write_text, read_json_or_none
+from ..io import atomic_write_text, dumps_checked
+from .cache import read_json_or_none
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
 #: this (absolute) and charge-corrected fuel by less than this (relative).
@@ -31,8 +32,9 @@ H_CONVERGENCE_SOC = 0.002
 H_CONVERGENCE_FUEL = 0.01
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
-#: bump when a replay's numbers may change without the FMU or the solution changing
-REPLAY_VERSION = 2
+#: bump when a replay's numbers may change without the FMU or the solution changing, or the file
+#: format does (2: summaries carry a checksum; older ones are left unreachable, not warned about)
+REPLAY_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,13 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=prin
     path = solution_path(problem, cache_dir)
     if path.exists():
         try:
-            return Solution.load(path, expect=problem.metadata()), True
+            sol = Solution.load(path, expect=problem.metadata())
+            need = {"J": sol.c2g, "L": sol.level} if problem.level_set else {"the per-step feasibility mask": sol.feasible}
+            lacks = [name for name, a in need.items() if a is None]
+            if not lacks:
+                return sol, True
+            why = f"a DDP solution without {' and '.join(lacks)}, which the replay needs"
+            log(f"warning: {set_aside(path, why)}")
         except SolutionMismatch as e:
             log(f"warning: {set_aside(path, str(e))}")
     # a nearest-node replay needs the feasibility of every step, a level-set one J and L
@@ -130,7 +138,8 @@ def _replay_key(cfg: ValidationConfig, sol_path: Path, fmu_path: Path, soc0: flo
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None) -> dict:
+def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None,
+             log=print) -> dict:
     """Every replay of one (variant, mesh), each from the replay cache if it was done (the
     solution is loaded from ``sol_path`` unless given)."""
     from ddp import Solution
@@ -147,7 +156,7 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
             pred = None                     # the DDP's own forward pass: one for both replays
             for h, tag in ((cfg.h, ""), (2 * cfg.h, "_2h")) if cfg.h_checked(n_s) else ((cfg.h, ""),):
                 key = _replay_key(cfg, Path(sol_path), Path(fmu_path), soc0, h)
-                cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json")
+                cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json", log=log, need=("summary",))
                 if cached is not None and not (keep and not tag and "trajectory" not in cached):
                     summary, replay_s, traj = cached["summary"], 0.0, cached.get("trajectory")
                 else:
@@ -163,8 +172,8 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                     summary = r.summary.to_dict()
                     traj = {"fmu": r.trajectory.to_dict("list"), "ddp": r.ddp.to_dict("list")} if keep and not tag else None
                     atomic_write_text(Path(cfg.cache_dir) / "replays" / f"{key}.json",
-                                      json.dumps({"summary": summary, **({"trajectory": traj} if traj else {})},
-                                                 default=_jsonable))
+                                      dumps_checked({"summary": summary, **({"trajectory": traj} if traj else {})},
+                                                    default=_jsonable))
                 if tag:
                     row.update({"fmu_soc_depletion_2h": summary["fmu_soc_depletion"],
                                 "fmu_cc_fuel_gal_2h": summary["fmu_cc_fuel_gal"], "replay_2h_s": replay_s})
@@ -196,7 +205,7 @@ def _mesh_task(task) -> dict:
     warnings: list[str] = []                # a damaged cache file set aside: reported by the parent
     sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append)
     t1 = time.perf_counter()
-    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol)
+    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol, log=warnings.append)
     for r in res["rows"]:
         r.update({"solve_s": sol.meta["seconds_total"], "solve_cached": cached})
     res.update({"solve_wall_s": t1 - t0, "replays_wall_s": time.perf_counter() - t1, "warnings": warnings})
@@ -241,12 +250,20 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
     solve with both threads is only 1.1-1.25x as fast as with one (the model and the storage are
     single-threaded), so two workers each solving and replaying use the cores better than solving
     one mesh after another on both (docs/validation.md, "Time of the default run").
+
+    The cache is marked as one and its lock held shared for the whole run, so that pruning it
+    (``cache``) waits rather than removing a file this run uses.
     """
-    from .cache import remove_stale_temporaries
+    from .cache import cache_lock, open_cache
+    open_cache(cfg.cache_dir)
+    with cache_lock(cfg.cache_dir, log=log):
+        return _run_validation(cfg, progress, executor, scheduler, log)
+
+
+def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, scheduler: str | None,
+                    log) -> tuple[pd.DataFrame, dict, Timing]:
     from .executors import run_tasks
     timing = Timing()
-    Path(cfg.cache_dir).mkdir(parents=True, exist_ok=True)
-    remove_stale_temporaries(cfg.cache_dir)          # what a crashed writer left behind
     params = load_vehicle(cfg)
     fmu = fmu_for(params, cfg.cache_dir, log=log)
     t0 = time.perf_counter()
@@ -325,9 +342,10 @@ def config_dict(cfg: ValidationConfig) -> dict:
     return asdict(cfg)
 
 
-def check_config(cfg: ValidationConfig, params) -> None:
+def check_config(cfg: ValidationConfig, params, step: float = 1.0) -> None:
     """Refuse a configuration that cannot run, before any work: SOC_0 outside the vehicle's SOC
-    limits, meshes below their minimum, a non-positive step, an unknown check mode."""
+    limits, meshes below their minimum, an internal step the FMU would refuse for the cycle's
+    ``step`` (s), an unknown check mode."""
     from ..dp.problem import MeshSpec
     b = params.battery
     for s in cfg.soc0s:
@@ -336,8 +354,11 @@ def check_config(cfg: ValidationConfig, params) -> None:
                              f"[{b.SOC_min:g}, {b.SOC_max:g}]")
     for n in cfg.soc_points:
         MeshSpec.check_counts(n_s=n, n_w=cfg.n_w, n_T=cfg.n_T)
-    if not (0 < cfg.h <= 1.0):
-        raise InputError(f"internal step h = {cfg.h:g} s: expected 0 < h <= 1 s")
+    from ..fmu.simulator import h_problem
+    for h in (cfg.h, 2 * cfg.h) if cfg.h_check != "none" else (cfg.h,):   # 2h: the convergence check's
+        why = h_problem(h, step)
+        if why:
+            raise InputError(f"internal step h = {h:g} s{' (twice --h, for --h-check)' if h != cfg.h else ''}: {why}")
     if cfg.h_check not in H_CHECKS:
         raise InputError(f"h check {cfg.h_check!r}: expected one of {', '.join(H_CHECKS)}")
     if cfg.mode not in ("closed", "open"):
