@@ -33,7 +33,7 @@ H_CONVERGENCE_FUEL = 0.01
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
 #: bump when a replay's numbers may change without the FMU or the solution changing, or the file
-#: format does (2: summaries carry a checksum; older ones are left unreachable, not warned about)
+#: format does (2: summaries carry a checksum, 3: and the gap budget; older ones are left unreachable)
 REPLAY_VERSION = 3
 
 
