@@ -41,6 +41,7 @@ class PhevPowertrain(Fmi2Slave):
         self.engine_on = False
         self.T_e_cmd = 0.0
         self.omega_ce_cmd = 0.0
+        self.grade = 0.0
         # parameters
         self.soc0 = 0.8
         self.engine_on0 = False
@@ -125,6 +126,8 @@ class PhevPowertrain(Fmi2Slave):
         self.register_variable(R("trace_miss_energy", causality=O, initial=Fmi2Initial.exact,
                                  description="wheel energy not delivered so far [J]",
                                  getter=lambda: float(st().trace_miss_J)))
+        self.register_variable(R("grade", causality=C,
+                                 description="road angle over the step, > 0 uphill (default 0: flat) [rad]"))
         self._fixed = {vr for vr, v in self.vars.items() if v.variability == Fmi2Variability.fixed}
 
     def _get_fmu_state(self):
@@ -241,7 +244,7 @@ class PhevPowertrain(Fmi2Slave):
             return False
         try:
             self._sim.do_step(float(step_size), float(self.v), float(self.a), bool(self.engine_on), float(self.T_e_cmd),
-                              float(self.omega_ce_cmd))
+                              float(self.omega_ce_cmd), float(self.grade))
         except StepError as e:
             self._refuse(f"doStep at t = {current_time:g} s refused: {e}")
             return False

@@ -41,8 +41,10 @@ def cmd_cycles(a) -> int:
     cycles = [load_cycle(n, unit=a.cycle_unit) for n in names]            # all checked before printing
     for c in cycles:
         d = c.describe()
+        hill = "" if c.grade is None else (f", elevation +{d['elevation_gain_m']:.1f} m / -{d['elevation_loss_m']:.1f} m, "
+                                           f"steepest {d['max_grade_pct']:.1f}%")
         print(f"{d['name']:>8}: {d['samples']} samples, {d['duration_s']:.0f} s, {d['distance_km']:.3f} km "
-              f"({d['distance_mi']:.3f} mi), top {d['top_speed_kmh']:.1f} km/h ({d['top_speed_mph']:.1f} mph)  "
+              f"({d['distance_mi']:.3f} mi), top {d['top_speed_kmh']:.1f} km/h ({d['top_speed_mph']:.1f} mph){hill}  "
               f"[{d['source']}]")
     return 0
 
@@ -303,8 +305,23 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _one_line_warnings() -> None:
+    """A cycle file's unused column and the like: one line on stderr, ``warning: ...``."""
+    import warnings
+
+    from ..model.cycles import CycleWarning
+    fmt = warnings.formatwarning
+
+    def one_line(message, category, filename, lineno, line=None):
+        if issubclass(category, CycleWarning):
+            return f"warning: {message}\n"
+        return fmt(message, category, filename, lineno, line)
+    warnings.formatwarning = one_line
+
+
 def main(argv: list[str] | None = None) -> int:
     from ddp import MemoryBudgetError
+    _one_line_warnings()
     ap = build_parser()
     try:
         a = ap.parse_args(argv)

@@ -195,6 +195,8 @@ class PHEVProblem:
         self._dnode = np.asarray(dnode[1])     # node step per input (the same from every running node)
         self._omega = np.broadcast_to(self.outer_grid.values[:, None], self.input_case.shape)
         self._accel = cycle.accel
+        # rad per step, or None on a flat road (formulation §3): a grade of 0 is the flat road
+        self._grade = cycle.grade if cycle.grade is not None and np.any(cycle.grade) else None
         self._chunk = None
 
     def step_cost(self, fuel_g, miss_J):
@@ -254,12 +256,17 @@ class PHEVProblem:
         """The model's SOC-free step at every (engine-speed node, input) for step ``k``, or for an
         array of steps at once (then the arrays gain a leading time axis)."""
         k = np.asarray(k)
-        v, a = self.cycle.speed[k], self._accel[k]
+        v, a, g = self.cycle.speed[k], self._accel[k], self.grade_at(k)
         if k.ndim:
             v, a = v[:, None, None], a[:, None, None]
+            g = g if self._grade is None else g[:, None, None]
         w_next = self.steer_target(np.arange(len(self.outer_grid))[:, None], np.arange(self.n_inputs)[None, :])
         return ddp_mechanical_step(self.params, self.input_case, self._omega, self.input_torque, v, a, self.dt,
-                                   self.options, omega_next=w_next)
+                                   self.options, omega_next=w_next, grade=g)
+
+    def grade_at(self, k):
+        """The road's angle (rad) over step(s) ``k``: 0.0 on a flat road."""
+        return 0.0 if self._grade is None else self._grade[k]
 
     def evaluate_inputs(self, ks, i_w, u) -> MechanicalStep:
         """The SOC-free step at steps ``ks`` from engine-speed nodes ``i_w`` under inputs ``u``
@@ -267,13 +274,15 @@ class PHEVProblem:
         ks, i_w, u = (np.asarray(x) for x in (ks, i_w, u))
         return ddp_mechanical_step(self.params, self.input_case[i_w, u], self.outer_grid.values[i_w],
                                    self.input_torque[i_w, u], self.cycle.speed[ks], self._accel[ks], self.dt,
-                                   self.options, omega_next=self.steer_target(i_w, u))
+                                   self.options, omega_next=self.steer_target(i_w, u), grade=self.grade_at(ks))
 
     _TABLE_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin", "feasible", "hard_feasible",
                      "start")
 
-    def mechanical_blocks(self, v, a, w_on, with_off: bool, signals: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
-        """The SOC-free step for speeds ``v`` and accelerations ``a`` (shape ``(T, 1, 1)``) at the
+    def mechanical_blocks(self, v, a, w_on, with_off: bool, signals: tuple[str, ...] = (),
+                          grade=0.0) -> dict[str, np.ndarray]:
+        """The SOC-free step for speeds ``v``, accelerations ``a`` and road angles ``grade``
+        (each of shape ``(T, 1, 1)``, the grade also a scalar) at the
         "off" row (``with_off``) and at running engine speeds ``w_on`` (shape ``(R, 1)``, or None),
         every input of each row: arrays ``(T, rows, n_inputs)``. Each case is evaluated only on the
         block of the input table where it occurs (off: stay off, start; running: stop, on at each
@@ -297,7 +306,7 @@ class PHEVProblem:
                 w_next = self.steer_target(i_w, np.arange(1, nu)[None, :])
         for case, rows, cols, w, T_e in blocks:
             m = ddp_mechanical_step(self.params, case, w, T_e, v, a, self.dt, self.options,
-                                    omega_next=w_next if case == ON2ON else None)
+                                    omega_next=w_next if case == ON2ON else None, grade=grade)
             blk = out["P_batt"][:, rows, cols].shape
             for name in self._TABLE_FIELDS:
                 out[name][:, rows, cols] = np.broadcast_to(getattr(m, name), blk)
@@ -314,9 +323,12 @@ class PHEVProblem:
     def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
         """The SOC-free tables of steps ``ks``, shape ``(len(ks), n_w, n_inputs)`` (:meth:`mechanical_blocks`
         on the whole engine-speed mesh)."""
-        # a cycle repeats (speed, acceleration) pairs (standstill above all): evaluate each once
-        va, inv = np.unique(np.stack([self.cycle.speed[ks], self._accel[ks]], axis=1), axis=0, return_inverse=True)
-        out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True)
+        # a cycle repeats (speed, acceleration[, grade]) triples (standstill above all): evaluate each once
+        cols = [self.cycle.speed[ks], self._accel[ks]] + ([] if self._grade is None else [self._grade[ks]])
+        va, inv = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
+        g = 0.0 if self._grade is None else va[:, 2, None, None]
+        out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
+                                     grade=g)
         inv = inv.ravel()
         return {name: arr[inv] for name, arr in out.items()}
 
@@ -325,7 +337,8 @@ class PHEVProblem:
         input: arrays of shape ``(n_inputs,)``, as the rows of :meth:`mechanical_blocks`."""
         v = np.array([[[self.cycle.speed[k]]]])
         a = np.array([[[self._accel[k]]]])
-        out = self.mechanical_blocks(v, a, np.array([[omega]]) if on else None, not on, signals)
+        g = 0.0 if self._grade is None else np.array([[[self._grade[k]]]])
+        out = self.mechanical_blocks(v, a, np.array([[omega]]) if on else None, not on, signals, grade=g)
         return {name: arr[0, 0] for name, arr in out.items()}
 
     def stage(self, k: int) -> Stage:
@@ -365,6 +378,8 @@ class PHEVProblem:
             "dt": self.dt, "mesh": [self.mesh.n_w, self.mesh.n_s, self.mesh.n_T],
             "options": repr(self.options), "code_version": CODE_VERSION,
         }
+        if self._grade is not None:     # absent on a flat road, so the flat cycles' cache keys stay
+            meta["grade_sha"] = hashlib.sha256(np.ascontiguousarray(self._grade).tobytes()).hexdigest()[:16]
         if self.speed_steps:        # absent for the thesis's formulation, so its cache keys stay
             meta["speed_steps"] = self.speed_steps
         if self.trace_miss:

@@ -26,7 +26,7 @@ DEFAULT_OUT = Path("build") / f"{MODEL_NAME}.fmu"
 # SI base-unit exponents for the units the FMU uses (FMI 2.0 BaseUnit attributes)
 _UNITS = {
     "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2},
-    "rad/s": {"rad": 1, "s": -1}, "W": {"kg": 1, "m": 2, "s": -3}, "A": {"A": 1}, "s": {"s": 1},
+    "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1}, "W": {"kg": 1, "m": 2, "s": -3}, "A": {"A": 1}, "s": {"s": 1},
     "g": {"kg": 1, "factor": 1e-3}, "g/s": {"kg": 1, "s": -1, "factor": 1e-3}, "L": {"m": 3, "factor": 1e-3},
     "m": {"m": 1}, "J": {"kg": 1, "m": 2, "s": -2}, "1": {},
 }

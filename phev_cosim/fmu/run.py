@@ -112,13 +112,19 @@ class FmuRunner:
         self._init()
 
     def step(self, dt: float, v: float, a: float, engine_on: bool, T_e_cmd: float,
-             omega_ce_cmd: float | None = None) -> bool:
+             omega_ce_cmd: float | None = None, grade: float | None = None) -> bool:
         """One communication step; returns False when the FMU refused it (discard or error).
-        ``omega_ce_cmd`` is set only when given (an FMU run with ``speed_control = command``)."""
+        ``omega_ce_cmd`` is set only when given (an FMU run with ``speed_control = command``),
+        ``grade`` (the road's angle, rad) likewise (a drive with a road grade)."""
         for name, val in zip(INPUTS, (v, a, engine_on, T_e_cmd)):
             self._set(name, val)
         if omega_ce_cmd is not None:
             self._set("omega_ce_cmd", omega_ce_cmd)
+        if grade is not None:
+            if "grade" not in self.vr:
+                raise FmuError(f"FMU {self.md.modelName} has no input 'grade' (built before road grades); "
+                               f"rebuild it with build-fmu")
+            self._set("grade", grade)
         from fmpy.fmi1 import FMICallException
         try:
             self.fmu.doStep(currentCommunicationPoint=self.t, communicationStepSize=dt)

@@ -98,6 +98,7 @@ class PowertrainSimulator:
         base = ModelOptions.fmu() if options is None else options
         self.options = replace(base, steer=speed_control == "command", trace_miss=self.trace_miss)
         self._wdot_cmd = 0.0
+        self._grade = 0.0                # the road's angle over the current communication step (rad)
         self.log = log or (lambda msg: None)
         self.state = SimState()
         self.outputs: dict[str, float] = {}
@@ -116,6 +117,7 @@ class PowertrainSimulator:
             raise StepError(f"parameter omega_ce0 = {omega0!r}: an engine that starts on needs a positive speed")
         self.state = SimState(t=t0, soc=float(soc0), omega_ce=float(omega0) if engine_on else 0.0,
                               mode=MODE_ON if engine_on else MODE_OFF)
+        self._grade = 0.0
         self.outputs = self._signals(0.0, 0.0, 0.0)
 
     # -- saving and restoring (FMI getFMUstate / serializeFMUstate) --------------------------
@@ -154,7 +156,7 @@ class PowertrainSimulator:
         elif s.mode == MODE_ON and self.options.steer:
             wdot = self._wdot_cmd
         out = evaluate(self.params, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
-                       self.options, wdot, scale)
+                       self.options, wdot, scale, grade=self._grade)
         return out
 
     def _signals(self, v: float, a: float, T_cmd: float) -> dict:
@@ -167,8 +169,12 @@ class PowertrainSimulator:
         return r
 
     # -- a communication step --------------------------------------------------------------
-    def do_step(self, dt: float, v: float, a: float, engine_cmd: bool, T_cmd: float, omega_cmd: float = 0.0) -> bool:
+    def do_step(self, dt: float, v: float, a: float, engine_cmd: bool, T_cmd: float, omega_cmd: float = 0.0,
+                grade: float = 0.0) -> bool:
         """Advance by ``dt`` with speed ``v + a (t - t_c)``; returns the ``feasible`` flag.
+
+        ``grade`` is the road's angle over the step (rad, > 0 uphill; formulation §3), held
+        constant over it like the acceleration.
 
         ``omega_cmd`` is the engine speed to reach at the end of the step (``speed_control =
         "command"`` only): a running engine goes there at a constant rate, from the point where
@@ -178,14 +184,18 @@ class PowertrainSimulator:
         when the state stops being finite (the engine ran away on the fold).
         """
         for name, val in (("step size", dt), ("vehicle speed", v), ("acceleration", a), ("engine torque", T_cmd),
-                          ("engine speed command", omega_cmd)):
+                          ("engine speed command", omega_cmd), ("road grade", grade)):
             if not isinstance(val, (int, float)) or not math.isfinite(val):
                 raise StepError(f"{name} = {val!r} at t = {self.state.t:g} s: expected a finite number")
         if dt < 0:
             raise StepError(f"step size {dt:g} s at t = {self.state.t:g} s: expected >= 0")
+        if not abs(grade) < 0.5 * math.pi:
+            raise StepError(f"road grade {grade:g} rad at t = {self.state.t:g} s: expected an angle within "
+                            f"(-pi/2, pi/2)")
         if v < 0 or v + a * dt < -1e-9:
             raise StepError(f"vehicle speed {v:g} m/s (end of step {v + a * dt:g} m/s) at t = {self.state.t:g} s: "
                             f"expected >= 0")
+        self._grade = float(grade)
         s = self.state
         t_c = s.t
         feasible, steered = True, False

@@ -144,11 +144,29 @@ def _polyval(coeffs, x):
     return r
 
 
-def road_load(p: Params, v, v_dot) -> dict[str, np.ndarray]:
-    """Road load, power demand and ring speed (formulation §3; thesis 2.5, 3.8-3.9)."""
+def _flat(grade) -> bool:
+    """No grade anywhere: the flat road's arithmetic is then kept exactly as it was."""
+    if type(grade) is float or type(grade) is int:
+        return grade == 0
+    return not np.any(grade)
+
+
+def road_load(p: Params, v, v_dot, grade=0.0) -> dict[str, np.ndarray]:
+    """Road load, power demand and ring speed (formulation §3; thesis 2.5, 3.8-3.9).
+
+    ``grade`` is the road's angle ``theta`` (rad, > 0 uphill): rolling resistance scales with
+    ``cos(theta)`` and the load gains ``m g sin(theta)``, both only while ``v != 0`` (a stopped
+    car is held by its brakes, as for rolling resistance). On a flat road (every ``theta == 0``)
+    the grade terms are not computed at all, so the numbers are exactly the flat model's.
+    """
     veh, K = p.vehicle, p.transmission.K
     v, v_dot = _num(v), _num(v_dot)
-    f_roll = _where(v != 0, veh.mu_roll * veh.m * veh.g, 0.0)  # v != 0 in every case (formulation §3)
+    if _flat(grade):
+        f_roll = _where(v != 0, veh.mu_roll * veh.m * veh.g, 0.0)  # v != 0 in every case (formulation §3)
+    else:
+        th = _num(grade)
+        cos, sin = (math.cos, math.sin) if type(th) is float else (np.cos, np.sin)
+        f_roll = _where(v != 0, veh.mu_roll * veh.m * veh.g * cos(th) + veh.m * veh.g * sin(th), 0.0)
     f_road = f_roll + veh.Cw / veh.R_tire * v + 0.5 * veh.rho_air * veh.A_fr * veh.C_d * v * v
     f_drive = f_road + veh.m * v_dot
     return {
@@ -360,7 +378,8 @@ def engine_fuel_rate(p: Params, case, omega_ce, T_e, opts: ModelOptions,
 
 
 def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
-             omega_ce_dot_forced=0.0, transition_scale=1.0, with_pack: bool = True) -> dict[str, np.ndarray]:
+             omega_ce_dot_forced=0.0, transition_scale=1.0, with_pack: bool = True,
+             grade=0.0) -> dict[str, np.ndarray]:
     """Every signal and rate at one instant, with one violation flag per constraint.
 
     This is the continuous-time form the FMU integrates. Keys: the road-load and shaft signals,
@@ -368,10 +387,10 @@ def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
     ``P_e``, ``current``, ``soc_dot``, ``fuel_rate``, and ``viol_<name>`` for each name in
     :data:`CONSTRAINTS` (True where violated). With ``with_pack=False`` the pack is left out (no
     ``voc``, ``current``, ``soc_dot``; the SOC and pack-power flags are False): the DDP's SOC-free
-    step computes the pack per SOC node itself.
+    step computes the pack per SOC node itself. ``grade``: the road's angle (rad, :func:`road_load`).
     """
     case = int(case) if _scalar(case) else np.asarray(case)
-    rl = road_load(p, v, v_dot)
+    rl = road_load(p, v, v_dot, grade)
     sh = shaft_dynamics(p, case, omega_ce, T_e, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"],
                         rl["P_dem"], omega_ce_dot_forced, opts.steer)
     apply_sat = (case != ON2OFF) | opts.mg2_saturation_in_stop
@@ -448,14 +467,15 @@ class MechanicalStep:
 
 
 def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
-                        opts: ModelOptions, omega_next=None) -> MechanicalStep:
+                        opts: ModelOptions, omega_next=None, grade=0.0) -> MechanicalStep:
     """One DDP step of ``dt`` without the pack: everything that does not depend on SOC (formulation §4-§7).
 
     Forward Euler over ``dt`` with all powers at the step's start speeds; a start spins the engine
     to ``omega_rev`` and a stop to 0 within the step (A.6, A.7). With ``opts.steer`` a running
     engine goes to ``omega_next`` at a constant rate (the steered ON2ON of formulation §4), so
     its next speed is exactly that value. With ``opts.trace_miss`` M/G2 saturates at its drive
-    limits and ``miss_J`` is the wheel energy not delivered (formulation §6).
+    limits and ``miss_J`` is the wheel energy not delivered (formulation §6). ``grade``: the
+    road's angle over the step (rad, :func:`road_load`).
     """
     case = np.asarray(case)
     omega_ce = np.asarray(omega_ce, dtype=float)
@@ -466,7 +486,8 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
     steered = opts.steer and omega_next is not None
     on_rate = (np.asarray(omega_next, dtype=float) - omega_ce) / dt if steered else 0.0
     wdot_forced = _where(case == OFF2ON, p.engine.omega_rev / dt, _where(case == ON2OFF, -omega_ce / dt, on_rate))
-    s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced, with_pack=False)
+    s = evaluate(p, case, omega_ce, T_e, v, v_dot, p.battery.SOC_min, opts, wdot_forced, with_pack=False,
+                 grade=grade)
     w_on = np.asarray(omega_next, dtype=float) if steered else s["omega_ce"] + s["omega_ce_dot"] * dt
     w_next = _sel(case, 0.0, p.engine.omega_rev, 0.0, w_on)
     # end-of-step M/G speeds: from the step's start, or from mid-step in the mid-step variant

@@ -27,7 +27,7 @@ def one_step_errors(problem: PHEVProblem, replay: pd.DataFrame) -> pd.DataFrame:
     for label, w in (("node", problem.outer_grid.values[iw]),
                      ("actual", np.where(iw > 0, replay["omega_ce"].to_numpy()[:n], 0.0))):
         m = ddp_mechanical_step(p, case, w, T, cyc.speed[:n], cyc.accel[:n], problem.dt, problem.options,
-                                omega_next=problem.steer_target(iw, u))
+                                omega_next=problem.steer_target(iw, u), grade=problem.grade_at(np.arange(n)))
         nxt, _ = ddp_soc_step(p, soc[:n], m.P_batt, m.start, problem.dt, problem.d_soc, problem.options)
         out[f"dsoc_err_{label}_w"] = (nxt - soc[:n]) - np.diff(soc)
         out[f"fuel_err_{label}_w"] = m.fuel_g - np.diff(replay["fuel_g"].to_numpy())

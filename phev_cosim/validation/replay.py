@@ -220,7 +220,8 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         for j in range(comm_per_step):
             a = cyc.accel[k]
             v = cyc.speed[k] + a * j * dt
-            if not fmu.step(dt, v, a, engine_cmd, T, w_cmd if steer else None):
+            if not fmu.step(dt, v, a, engine_cmd, T, w_cmd if steer else None,
+                            None if cyc.grade is None else float(cyc.grade[k])):
                 msgs = "; ".join(m for _, _, m in fmu.messages[-3:])
                 raise RuntimeError(f"FMU refused the step at t = {k * problem.dt + j * dt:g} s: {msgs}")
         out = fmu.get()
