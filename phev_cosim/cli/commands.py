@@ -32,13 +32,13 @@ def _vehicle_and_cycle(a):
     """Load (and so check) the vehicle and the cycle before any work."""
     from ..model.cycles import load_cycle
     from ..model.params import load_params
-    return load_params(a.params), load_cycle(a.cycle, unit=a.cycle_unit)
+    return load_params(a.params), load_cycle(a.cycle, **opt.cycle_kw(a))
 
 
 def cmd_cycles(a) -> int:
     from ..model.cycles import BUILTIN, load_cycle
     names = [a.cycle] if a.cycle else list(BUILTIN)
-    cycles = [load_cycle(n, unit=a.cycle_unit) for n in names]            # all checked before printing
+    cycles = [load_cycle(n, **opt.cycle_kw(a)) for n in names]            # all checked before printing
     for c in cycles:
         d = c.describe()
         hill = "" if c.grade is None else (f", elevation +{d['elevation_gain_m']:.1f} m / -{d['elevation_loss_m']:.1f} m, "
@@ -108,7 +108,8 @@ def cmd_validate(a) -> int:
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
     pts = tuple(a.soc_points)
-    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, soc_points=pts,
+    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, cycle_max_gap=a.max_gap,
+                           cycle_bridge_gaps=a.bridge_gaps, params=a.params, soc_points=pts,
                            soc0s=tuple(a.soc0), variants=opt.variants_of(a), mode=a.mode, h=a.h,
                            h_check=a.h_check, n_w=a.omega_points, n_T=a.torque_points, engine=a.engine,
                            workers=a.workers, cache_dir=a.cache_dir, trajectories_for=tuple(sorted({min(pts), max(pts)})))

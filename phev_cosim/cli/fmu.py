@@ -24,8 +24,9 @@ def cmd_fmu_convergence(a) -> int:
     from ..fmu.convergence import convergence_markdown, h_convergence
     from ..model.cycles import load_cycle
     from ..validation.cache import atomic_write_text
+    from . import options as opt
     from .commands import _command_line, machine_description
-    cycle = load_cycle(a.cycle, unit=a.cycle_unit)
+    cycle = load_cycle(a.cycle, **opt.cycle_kw(a))
     out = Path(a.out)
     fmu = build_fmu(out / "PhevPowertrain.fmu", a.params)
     res = h_convergence(fmu, cycle, a.h, tuple(a.integrator), (a.integrator[0], a.reference_h))
@@ -56,12 +57,13 @@ def cmd_export_crosscheck(a) -> int:
     from ..validation.validate import ValidationConfig, fmu_for, problem_for, solve_cached
     from . import options as opt
     params = load_params(a.params)
-    load_cycle(a.cycle, unit=a.cycle_unit)
+    load_cycle(a.cycle, **opt.cycle_kw(a))
     opt.check_soc0(a.soc0, params)
     (v,) = opt.variants_of(a) if len(a.variant) == 1 else (None,)
     if v is None:
         raise InputError(f"--variant {','.join(a.variant)}: export-crosscheck takes one variant")
-    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, cache_dir=a.cache_dir)
+    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, cycle_max_gap=a.max_gap,
+                           cycle_bridge_gaps=a.bridge_gaps, params=a.params, cache_dir=a.cache_dir)
     prob = problem_for(cfg, v, a.soc_points, params)
     sol, _ = solve_cached(prob, a.cache_dir)
     fmu = fmu_for(prob.params, a.cache_dir)

@@ -134,6 +134,17 @@ def add_cycle(p: argparse.ArgumentParser, default: str | None = "udds") -> None:
                         + (f"(default {default})" if default else "(default: every built-in cycle)"))
     p.add_argument("--cycle-unit", default=None, choices=("mps", "kmh", "mph"),
                    help="speed unit of a CSV file whose header does not name one, or that has no header")
+    from ..model.cycles import DEFAULT_MAX_GAP
+    p.add_argument("--max-gap", type=positive_float("a gap in seconds"), default=DEFAULT_MAX_GAP, metavar="S",
+                   help=f"longest interval between two samples of a CSV file that is resampled without "
+                        f"--bridge-gaps (default {DEFAULT_MAX_GAP:g} s); a longer one is refused")
+    p.add_argument("--bridge-gaps", action="store_true",
+                   help="bridge a gap longer than --max-gap with a speed linear across it, instead of refusing it")
+
+
+def cycle_kw(a) -> dict:
+    """The keywords of ``load_cycle`` that the cycle options give."""
+    return {"unit": a.cycle_unit, "max_gap_s": a.max_gap, "bridge_gaps": a.bridge_gaps}
 
 
 def add_vehicle(p: argparse.ArgumentParser) -> None:

@@ -23,6 +23,7 @@ import pandas as pd
 from ..dp.variants import RECOMMENDED, THESIS, Variant
 from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
+from ..model.cycles import DEFAULT_MAX_GAP
 from .cache import atomic_write_text, read_json_or_none
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
@@ -42,6 +43,8 @@ class ValidationConfig:
 
     cycle: str = "udds"
     cycle_unit: str | None = None
+    cycle_max_gap: float = DEFAULT_MAX_GAP  # s: a longer gap in a cycle file is refused ...
+    cycle_bridge_gaps: bool = False       # ... unless bridged (formulation §2)
     params: str | None = None
     soc_points: tuple[int, ...] = (221, 421, 621, 821, 1021, 1221, 1421, 1621)
     soc0s: tuple[float, ...] = (0.8, 0.3)
@@ -86,7 +89,8 @@ def problem_for(cfg: ValidationConfig, variant: Variant, n_s: int, params=None):
     """The DDP problem of one variant and SOC mesh."""
     from ..dp.problem import MeshSpec
     from ..model.cycles import load_cycle
-    return variant.problem(params if params is not None else load_vehicle(cfg), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
+    cycle = load_cycle(cfg.cycle, unit=cfg.cycle_unit, max_gap_s=cfg.cycle_max_gap, bridge_gaps=cfg.cycle_bridge_gaps)
+    return variant.problem(params if params is not None else load_vehicle(cfg), cycle,
                            MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T))
 
 
