@@ -11,8 +11,9 @@ from .memory import MemoryBudgetError, plan_partitions
 from .problem import ProblemError, SeparableProblem, Stage, check_problem
 from .rollout import Rollout, rollout
 from .solution import Solution, SolutionMismatch
-from .solver import ENGINES, solve
-from .steps import StepStore
+from .solver import ENGINES, solve, storage_bytes
+from .steps import RowFile, StepStore
 
 __all__ = ["Grid", "buffered_linspace", "MemoryBudgetError", "plan_partitions", "SeparableProblem",
-           "Stage", "ProblemError", "check_problem", "Rollout", "rollout", "Solution", "SolutionMismatch", "ENGINES", "solve", "StepStore"]
+           "Stage", "ProblemError", "check_problem", "Rollout", "rollout", "Solution", "SolutionMismatch", "ENGINES", "solve",
+           "storage_bytes", "StepStore", "RowFile"]

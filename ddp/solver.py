@@ -4,6 +4,7 @@ from __future__ import annotations
 import platform
 import resource
 import time
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -13,7 +14,7 @@ from .engines.numpy_engine import step_numpy, step_numpy_level
 from .memory import PartitionPlan, default_budget, plan_partitions
 from .problem import SeparableProblem
 from .solution import Solution, policy_dtype
-from .steps import StepStore
+from .steps import WINDOW_BYTES, RowFile, StepStore
 
 ENGINES = ("numba", "numpy")
 
@@ -22,9 +23,23 @@ def _rss_peak_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
+def storage_bytes(problem: SeparableProblem, store_all_c2g: bool = False, store_feasible: bool = False) -> int:
+    """Bytes of a solve's per-step storage (what :func:`solve` holds in memory, or streams):
+    the policy, and as asked J (float32) and L (16-bit) of ``n_steps + 1`` steps and the
+    feasibility bits."""
+    n_states = len(problem.outer_grid) * len(problem.inner_grid)
+    N = problem.n_steps
+    out = N * n_states * policy_dtype(problem.n_inputs).itemsize
+    if store_all_c2g:
+        out += (N + 1) * n_states * (6 if problem.level_set else 4)
+    if store_feasible:
+        out += N * ((n_states + 7) // 8)
+    return out
+
+
 def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba",
           memory_budget: int | None = None, store_all_c2g: bool = False, progress: bool = False,
-          store_feasible: bool = False) -> Solution:
+          store_feasible: bool = False, stream_to: str | Path | None = None) -> Solution:
     """Solve ``problem`` backwards from its terminal cost.
 
     Parameters
@@ -34,20 +49,24 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     store_all_c2g : keep the cost-to-go of every step (float32) in the solution (and, for an
         interpolating problem, the level of every step, which its forward pass needs)
     store_feasible : keep, per step, which states have a cost-to-go below the penalty (1 bit each)
-    progress : show a progress bar over time steps
+    progress : show a progress bar over time steps (with the time left)
+    stream_to : a folder (made if needed; it should hold nothing else) to stream the per-step
+        policy, cost-to-go, level and feasibility into, as ``.npy`` files written one window of
+        steps at a time (:class:`~ddp.steps.RowFile`), instead of holding them in memory: for
+        drives whose storage does not fit. The numbers are the same either way; ``Solution.save``
+        to a folder path then moves these files into the solution folder.
     """
     if engine not in ENGINES:
         raise ValueError(f"engine: expected one of {ENGINES}, got {engine!r}")
     n1, n2, nu, N = len(problem.outer_grid), len(problem.inner_grid), problem.n_inputs, problem.n_steps
     n_states = n1 * n2
     pdt = policy_dtype(nu)
-    fixed = N * n_states * pdt.itemsize + 3 * n_states * 8
     interpolate = bool(problem.level_set)
-    if store_all_c2g:
-        fixed += (N + 1) * n_states * (6 if interpolate else 4)    # float32 J (+ 16-bit L)
     n_bytes_bits = (n_states + 7) // 8
-    if store_feasible:
-        fixed += N * n_bytes_bits
+    stream = stream_to is not None
+    storage = storage_bytes(problem, store_all_c2g, store_feasible)
+    # streamed: one mapped window per file, and the level's per-row scales
+    fixed = 3 * n_states * 8 + (4 * WINDOW_BYTES + (N + 1) * n1 * 16 if stream else storage)
     budget = default_budget() if memory_budget is None else int(memory_budget)
     if engine == "numpy":
         plan: PartitionPlan = plan_partitions(n_states, nu, fixed, budget)
@@ -57,9 +76,15 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         plan_partitions(n_states, 1, fixed, budget, bytes_per_pair=64)
         plan = PartitionPlan(n_states, nu, budget, fixed, 64, 1, n_states)
 
-    policy = np.empty((N, n_states), dtype=pdt)
-    c2g_all = StepStore(N + 1, n1, n2, "f32") if store_all_c2g else None
-    feas_bits = np.empty((N, n_bytes_bits), np.uint8) if store_feasible else None
+    folder = Path(stream_to) if stream else None
+    if stream:
+        folder.mkdir(parents=True, exist_ok=True)
+    policy = RowFile(folder / "policy.npy", (N, n_states), pdt) if stream else np.empty((N, n_states), dtype=pdt)
+    c2g_all = StepStore(N + 1, n1, n2, "f32", folder / "c2g.npy" if stream else None) if store_all_c2g else None
+    feas_bits = None
+    if store_feasible:
+        feas_bits = RowFile(folder / "feasible.npy", (N, n_bytes_bits), np.uint8) if stream else \
+            np.empty((N, n_bytes_bits), np.uint8)
     c2g = np.ascontiguousarray(problem.terminal_cost(), dtype=np.float64)
     if c2g.shape != (n_states,):
         raise ValueError(f"terminal_cost: expected shape {(n_states,)}, got {c2g.shape}")
@@ -75,7 +100,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         if level.shape != (n_states,):
             raise ValueError(f"terminal_level: expected shape {(n_states,)}, got {level.shape}")
         out_L = np.empty(n_states, np.float64)
-        level_all = StepStore(N + 1, n1, n2, "level16") if store_all_c2g else None
+        level_all = StepStore(N + 1, n1, n2, "level16", folder / "level.npy" if stream else None) \
+            if store_all_c2g else None
         if level_all is not None:
             level_all.put(N, level)
     rss0 = _rss_peak_bytes()
@@ -129,6 +155,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             bar.update(1)
     if bar is not None:
         bar.close()
+    for f in (policy, feas_bits, c2g_all and c2g_all.codes, level_all and level_all.codes):
+        if isinstance(f, RowFile):
+            f.finish()
     wall = time.perf_counter() - t0
     meta = {
         "problem": problem.metadata(),
@@ -147,6 +176,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         "seconds_per_step": wall / max(N, 1),
         "n_states": n_states, "n_inputs": nu, "n_steps": N,
         "pairs_total": N * n_states * nu, "pairs_evaluated": int(evaluated),
+        "storage_bytes": storage, "streamed": stream,
     }
     c2g0 = c2g.copy()
     if level is not None:

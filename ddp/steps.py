@@ -13,10 +13,127 @@ SOC points on UDDS. :class:`StepStore` holds them in one of two codings:
 
 ``store[k]`` decodes a whole step; ``store.step(k)`` is a view that decodes only the entries it is
 indexed with (what a one-step look-ahead needs).
+
+For long drives the rows need not be held in memory: a :class:`RowFile` keeps them in an ``.npy``
+file and maps one window of rows at a time (a solve writes backwards, a replay reads forwards,
+each one window after the other), so a process holds at most one window per file.
 """
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
+
+#: bytes of one file's rows mapped at once (a window): what a streamed array holds in memory
+WINDOW_BYTES = 8 * 2**20
+
+
+class RowFile:
+    """``shape = (n_rows, width)`` values of one dtype in an ``.npy`` file, memory-mapped one
+    window of whole rows at a time.
+
+    A map of the whole file would keep resident every page it ever touched (and count it in the
+    process's RSS) until unmapped; a window is unmapped when the next one is mapped. Reading
+    (``f[k]``, ``f[k, idx]``) returns copies; writing is ``f[k] = values``, and :meth:`row` is a
+    writable view of one row for a kernel that fills it in place. Create with ``shape`` and
+    ``dtype`` (the file is made at its full size, sparse), open an existing one without.
+    """
+
+    def __init__(self, path: str | Path, shape: tuple[int, int] | None = None, dtype=None,
+                 window_bytes: int | None = None):
+        self.path = Path(path)
+        if shape is not None:
+            np.lib.format.open_memmap(self.path, mode="w+", dtype=np.dtype(dtype), shape=tuple(shape))
+            self.writable = True
+        else:
+            self.writable = False
+        with open(self.path, "rb") as f:
+            major, _ = np.lib.format.read_magic(f)
+            read = np.lib.format.read_array_header_1_0 if major == 1 else np.lib.format.read_array_header_2_0
+            shp, fortran, dt = read(f)
+            self.offset = f.tell()
+        if len(shp) != 2 or fortran:
+            raise ValueError(f"{self.path}: expected a C-ordered 2-D array, got shape {shp}")
+        self.shape, self.dtype = (int(shp[0]), int(shp[1])), np.dtype(dt)
+        self.row_bytes = self.shape[1] * self.dtype.itemsize
+        need = self.offset + self.shape[0] * self.row_bytes
+        if os.path.getsize(self.path) < need:
+            raise ValueError(f"{self.path}: truncated ({os.path.getsize(self.path)} of {need} bytes)")
+        self.rows_per_window = max(1, int(WINDOW_BYTES if window_bytes is None else window_bytes)
+                                   // max(self.row_bytes, 1))
+        self._win, self._lo = None, 0
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held in memory: at most one window."""
+        return 0 if self._win is None else self._win.nbytes
+
+    @property
+    def file_bytes(self) -> int:
+        return self.offset + self.shape[0] * self.row_bytes
+
+    def _window(self, k: int) -> np.ndarray:
+        if not 0 <= k < self.shape[0]:
+            raise IndexError(f"{self.path.name}: row {k} outside 0..{self.shape[0] - 1}")
+        if self._win is None or not self._lo <= k < self._lo + len(self._win):
+            self.release()
+            lo = (k // self.rows_per_window) * self.rows_per_window
+            hi = min(self.shape[0], lo + self.rows_per_window)
+            self._win = np.memmap(self.path, self.dtype, "r+" if self.writable else "r",
+                                  offset=self.offset + lo * self.row_bytes, shape=(hi - lo, self.shape[1]))
+            self._lo = lo
+        return self._win
+
+    def release(self) -> None:
+        """Unmap the current window (the next access maps another). What was written stays in
+        the shared mapping's page cache and reaches the disk with :meth:`finish` (one fsync),
+        not with a synchronous write-back per window."""
+        self._win = None
+
+    def finish(self) -> None:
+        """Done writing: flush to disk; from now on the file is read only."""
+        self.release()
+        if self.writable:
+            with open(self.path, "rb+") as f:
+                os.fsync(f.fileno())
+        self.writable = False
+
+    def row(self, k: int) -> np.ndarray:
+        """Row ``k`` as a view into the mapped window (valid until another window is mapped)."""
+        return np.asarray(self._window(k)[k - self._lo])
+
+    def __getitem__(self, key):
+        k, idx = (key if isinstance(key, tuple) else (key, None))
+        k = int(k)
+        r = self._window(k)[k - self._lo]
+        return np.array(r) if idx is None else np.array(np.asarray(r)[idx])
+
+    def __setitem__(self, k, values) -> None:
+        if not self.writable:
+            raise ValueError(f"{self.path.name}: opened read only")
+        k = int(k)
+        self._window(k)[k - self._lo] = values
+
+    def __array__(self, dtype=None, copy=None):
+        a = np.stack([self[k] for k in range(self.shape[0])]) if self.shape[0] else np.empty(self.shape, self.dtype)
+        return a if dtype is None else a.astype(dtype)
+
+    def __getstate__(self):
+        if self.writable:
+            raise TypeError(f"{self.path.name}: a RowFile being written cannot be sent to another process")
+        return {"path": str(self.path), "window_bytes": self.rows_per_window * self.row_bytes}
+
+    def __setstate__(self, st):
+        self.__init__(st["path"], window_bytes=st["window_bytes"])
+
+
+def _row_of(a, k: int) -> np.ndarray:
+    """Row ``k`` of an array or a :class:`RowFile`, writable in place."""
+    return a.row(k) if isinstance(a, RowFile) else a[k]
 
 KINDS = ("f32", "level16")
 _ZERO = 32767          # level16: the code of exactly 0
@@ -61,17 +178,19 @@ def _encode_level16():
 
 
 class StepStore:
-    """Values of ``n_rows`` steps over ``n_states = n1 * n2`` states, coded by ``kind``."""
+    """Values of ``n_rows`` steps over ``n_states = n1 * n2`` states, coded by ``kind``; with
+    ``path`` the codes are streamed to that ``.npy`` file (a :class:`RowFile`) instead of held
+    in memory (the per-row scales of ``level16``, 16 bytes per outer row, stay in memory)."""
 
-    def __init__(self, n_rows: int, n1: int, n2: int, kind: str = "f32"):
+    def __init__(self, n_rows: int, n1: int, n2: int, kind: str = "f32", path: str | Path | None = None):
         if kind not in KINDS:
             raise ValueError(f"StepStore kind: expected one of {KINDS}, got {kind!r}")
         self.kind, self.n1, self.n2 = kind, n1, n2
+        dtype = np.float32 if kind == "f32" else np.uint16
+        self.codes = np.empty((n_rows, n1 * n2), dtype) if path is None else RowFile(path, (n_rows, n1 * n2), dtype)
         if kind == "f32":
-            self.codes = np.empty((n_rows, n1 * n2), np.float32)
             self.scale = self.scale2 = None
         else:
-            self.codes = np.empty((n_rows, n1 * n2), np.uint16)
             self.scale = np.ones((n_rows, n1))
             self.scale2 = np.ones((n_rows, n1))
 
@@ -82,12 +201,12 @@ class StepStore:
             self.codes[k] = values
             return
         _encode_level16()(np.ascontiguousarray(values, dtype=np.float64), self.n1, self.n2,
-                          self.codes[k], self.scale[k], self.scale2[k])
+                          _row_of(self.codes, k), self.scale[k], self.scale2[k])
 
     # -- reading ---------------------------------------------------------------------------
     def decode(self, k: int, idx=None) -> np.ndarray:
         """Step ``k`` as float64 values, all of them or at flat state indices ``idx``."""
-        c = self.codes[k] if idx is None else self.codes[k][idx]
+        c = self.codes[k] if idx is None else self.codes[k, idx]
         if self.kind == "f32":
             return c.astype(np.float64)
         row = (np.arange(self.n1 * self.n2) if idx is None else np.asarray(idx)) // self.n2
@@ -110,7 +229,12 @@ class StepStore:
 
     @property
     def nbytes(self) -> int:
+        """Bytes held in memory (of streamed codes: one window)."""
         return sum(a.nbytes for a in (self.codes, self.scale, self.scale2) if a is not None)
+
+    @property
+    def streamed(self) -> bool:
+        return isinstance(self.codes, RowFile)
 
     # -- files -----------------------------------------------------------------------------
     def arrays(self, prefix: str) -> dict[str, np.ndarray]:

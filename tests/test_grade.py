@@ -165,3 +165,19 @@ def test_graded_hill_ddp_and_fmu_agree(tmp_path):
     g = gaps(df).iloc[0]
     assert g["ddp_feasible"]
     assert abs(g["depletion_gap_pct"]) <= 1.0 and abs(g["cc_fuel_gap_pct"]) <= 1.0
+
+
+def test_cycles_cli_shows_elevation_and_one_line_warning(tmp_path, capsys):
+    from phev_cosim.cli import main
+    assert main(["cycles", "--cycle", str(hill_csv(tmp_path))]) == 0
+    out = capsys.readouterr().out
+    gain = 80 * 20 * 0.05 / math.sqrt(1.0025)                         # 80 steps of 20 m up 5%
+    assert f"elevation +{gain:.1f} m / -{gain:.1f} m" in out and "steepest 5.0%" in out
+    # the unused column: one line on stderr (in a process of its own, outside pytest's capture)
+    import subprocess
+    import sys
+    p = _write(tmp_path, "time_s,speed_mps,grade_pct,lat\n0,1,1,3\n1,2,1,3\n")
+    r = subprocess.run([sys.executable, "-m", "phev_cosim", "cycles", "--cycle", str(p)], capture_output=True,
+                       text=True)
+    err = r.stderr.strip().splitlines()
+    assert r.returncode == 0 and len(err) == 1 and err[0].startswith("warning: ") and "lat" in err[0]

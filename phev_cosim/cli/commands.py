@@ -50,20 +50,28 @@ def cmd_cycles(a) -> int:
 
 
 def cmd_solve(a) -> int:
-    from ddp import solve
+    from ddp import solve, storage_bytes
 
     from ..dp.forward import forward_pass, no_path_reasons
     from ..dp.policy import forward_interpolated
     from ..dp.problem import MeshSpec
+    from ..validation.validate import STREAM_ABOVE_BYTES
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
     if len(a.variant) != 1:
         raise InputError(f"--variant {','.join(a.variant)}: solve takes one variant")
     v = opt.variants_of(a)[0]
     prob = v.problem(params, cycle, MeshSpec(n_w=a.omega_points, n_s=a.soc_points, n_T=a.torque_points))
-    out = Path(a.out) if a.out else Path("build") / f"solution_{cycle.name}_{v.name}_{a.soc_points}.npz"
-    sol = solve(prob, engine=a.engine, memory_budget=a.memory_budget, store_all_c2g=a.store_all_c2g or prob.level_set,
-                progress=not a.no_progress)
+    keep_c2g = a.store_all_c2g or prob.level_set
+    stream = a.stream or storage_bytes(prob, store_all_c2g=keep_c2g) > STREAM_ABOVE_BYTES
+    ext = "ddp" if stream else "npz"
+    out = Path(a.out) if a.out else Path("build") / f"solution_{cycle.name}_{v.name}_{a.soc_points}.{ext}"
+    stream_to = None
+    if stream:
+        import os
+        stream_to = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    sol = solve(prob, engine=a.engine, memory_budget=a.memory_budget, store_all_c2g=keep_c2g,
+                progress=not a.no_progress, stream_to=stream_to)
     predictions = []
     for soc0 in a.soc0:
         df, pred = (forward_interpolated if prob.level_set else forward_pass)(prob, sol, soc0, a.omega0)
@@ -232,7 +240,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega0", type=opt.non_negative_float("an engine speed in rad/s"), default=None,
                    help="initial engine speed of the prediction, rad/s (default: the best one)")
     p.add_argument("--store-all-c2g", action="store_true", help="keep the cost-to-go of every step")
-    p.add_argument("--out", default=None, help="solution file (default build/solution_<cycle>_<variant>_<points>.npz)")
+    p.add_argument("--out", default=None, help="solution file (default build/solution_<cycle>_<variant>_<points>.npz, "
+                                               "or .ddp, a folder, for a streamed solve)")
+    p.add_argument("--stream", action="store_true",
+                   help="stream the per-step storage to disk (a .ddp folder) instead of holding it in memory; "
+                        "automatic when it would exceed 1 GiB (long drives)")
     p.add_argument("--trajectory", default=None, help="write each prediction step by step as CSV here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_solve)

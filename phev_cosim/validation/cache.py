@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import time
 import zipfile
 from pathlib import Path
@@ -69,7 +70,12 @@ def remove_stale_temporaries(cache_dir: str | Path) -> int:
         now = time.time()
         for f in d.rglob("*.tmp"):
             try:
-                if now - f.stat().st_mtime > STALE_TMP_S:
+                if f.is_dir():      # a solve streaming to disk: its files change, not the folder
+                    newest = max([g.stat().st_mtime for g in f.iterdir()] + [f.stat().st_mtime])
+                    if now - newest > STALE_TMP_S:
+                        shutil.rmtree(f, ignore_errors=True)
+                        n += 1
+                elif now - f.stat().st_mtime > STALE_TMP_S:
                     f.unlink()
                     n += 1
             except FileNotFoundError:

@@ -164,12 +164,13 @@ def prediction_of(problem: PHEVProblem, sol: Solution, soc0: float):
 
 def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mode: str = "closed",
            h: float = DEFAULT_H, comm_per_step: int = 1, integrator: str = DEFAULT_INTEGRATOR,
-           prediction: tuple | None = None) -> ReplayResult:
+           prediction: tuple | None = None, progress: bool = False) -> ReplayResult:
     """Replay the policy in ``sol`` through the FMU from the forward pass's start state.
 
     ``sol`` must carry the feasibility mask of every step (``solve(..., store_feasible=True)``),
     or J and L of every step for a level-set problem. ``prediction`` is the DDP's own forward
-    pass from ``soc0`` (:func:`prediction_of`), if it was computed already.
+    pass from ``soc0`` (:func:`prediction_of`), if it was computed already. ``progress``: a
+    bar over the steps, with the time left (long drives).
     """
     if mode not in ("closed", "open"):
         raise ValueError(f"replay mode: expected 'closed' or 'open', got {mode!r}")
@@ -184,7 +185,11 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
     rows = []
     out = fmu.get()
     fallbacks = 0
-    for k in range(N):
+    steps = range(N)
+    if progress:
+        from tqdm.auto import tqdm
+        steps = tqdm(steps, desc=f"replay from SOC {soc0:g}", unit="step", leave=False)
+    for k in steps:
         w, s, on = out["omega_ce"], out["soc"], out["engine_state"] != 0
         i_w = int(problem.outer_grid.snap(w)) if on else 0
         if on and i_w == 0:

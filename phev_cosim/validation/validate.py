@@ -99,14 +99,30 @@ def cache_key(problem) -> str:
     return hashlib.sha256(json.dumps(problem.metadata(), sort_keys=True).encode()).hexdigest()[:20]
 
 
+#: a solve whose per-step storage exceeds this streams it to a folder in the cache (a long
+#: drive) instead of holding it in memory and writing one ``.npz``
+STREAM_ABOVE_BYTES = 2**30
+
+
+def streams(problem) -> bool:
+    """Is this problem's solution streamed to disk (a folder) rather than held in memory?"""
+    from ddp import storage_bytes
+    return storage_bytes(problem, store_all_c2g=problem.level_set,
+                         store_feasible=not problem.level_set) > STREAM_ABOVE_BYTES
+
+
 def solution_path(problem, cache_dir: str | Path) -> Path:
-    return Path(cache_dir) / f"ddp_{cache_key(problem)}.npz"
+    """The cached solution: one ``.npz``, or a folder (``.ddp``) for a streamed solve."""
+    return Path(cache_dir) / f"ddp_{cache_key(problem)}.{'ddp' if streams(problem) else 'npz'}"
 
 
-def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=print):
+def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=print, progress: bool = False):
     """The DDP solution with per-step feasibility (and J, L for a level-set problem), from the
     cache when it is there and belongs to this problem; a file that cannot be read or belongs
-    to another problem is set aside with a one-line warning and solved again."""
+    to another problem is set aside with a one-line warning and solved again. A long drive's
+    solve streams to a temporary folder beside it, renamed into place when done."""
+    import os
+
     from ddp import Solution, SolutionMismatch, solve
 
     from .cache import set_aside
@@ -116,8 +132,10 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=prin
             return Solution.load(path, expect=problem.metadata()), True
         except SolutionMismatch as e:
             log(f"warning: {set_aside(path, str(e))}")
+    stream_to = path.with_name(f".{path.name}.{os.getpid()}.tmp") if path.suffix == ".ddp" else None
     # a nearest-node replay needs the feasibility of every step, a level-set one J and L
-    sol = solve(problem, engine=engine, store_feasible=not problem.level_set, store_all_c2g=problem.level_set)
+    sol = solve(problem, engine=engine, store_feasible=not problem.level_set, store_all_c2g=problem.level_set,
+                stream_to=stream_to, progress=progress)
     sol.save(path)
     return sol, False
 
@@ -134,9 +152,10 @@ def _replay_key(cfg: ValidationConfig, sol_path: Path, fmu_path: Path, soc0: flo
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None) -> dict:
+def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None,
+             progress: bool = False) -> dict:
     """Every replay of one (variant, mesh), each from the replay cache if it was done (the
-    solution is loaded from ``sol_path`` unless given)."""
+    solution is loaded from ``sol_path`` unless given; ``progress``: a bar over each replay's steps)."""
     from ddp import Solution
 
     from ..fmu.run import FmuRunner
@@ -162,7 +181,7 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                     t1 = time.perf_counter()
                     if pred is None:
                         pred = prediction_of(prob, sol, soc0)
-                    r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred)
+                    r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred, progress=progress)
                     replay_s = time.perf_counter() - t1
                     summary = r.summary.to_dict()
                     traj = {"fmu": r.trajectory.to_dict("list"), "ddp": r.ddp.to_dict("list")} if keep and not tag else None
@@ -194,13 +213,14 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
 def _mesh_task(task) -> dict:
     """One task of a worker: solve (or load) one (variant, mesh) with the worker's thread, then
     replay it from every SOC_0."""
-    cfg, variant, n_s, fmu_path = task
+    cfg, variant, n_s, fmu_path, *rest = task
+    bars = bool(rest and rest[0])           # progress bars over the steps (a task in the main process)
     t0 = time.perf_counter()
     prob = problem_for(cfg, variant, n_s)
     warnings: list[str] = []                # a damaged cache file set aside: reported by the parent
-    sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append)
+    sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append, progress=bars)
     t1 = time.perf_counter()
-    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol)
+    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol, progress=bars)
     for r in res["rows"]:
         r.update({"solve_s": sol.meta["seconds_total"], "solve_cached": cached})
     res.update({"solve_wall_s": t1 - t0, "replays_wall_s": time.perf_counter() - t1, "warnings": warnings})
@@ -254,7 +274,8 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
     params = load_vehicle(cfg)
     fmu = fmu_for(params, cfg.cache_dir, log=log)
     t0 = time.perf_counter()
-    tasks = sorted([(cfg, v, n, str(fmu)) for v in cfg.variants for n in cfg.soc_points],
+    in_process = executor == "local" and (cfg.workers == 1 or len(cfg.variants) * len(cfg.soc_points) == 1)
+    tasks = sorted([(cfg, v, n, str(fmu), progress and in_process) for v in cfg.variants for n in cfg.soc_points],
                    key=lambda t: -(t[2] * (2.5 if t[1].interpolation != "nearest" else 1.0)))  # largest first
     results = []
     bar = None

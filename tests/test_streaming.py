@@ -1,0 +1,141 @@
+"""Streaming a solve's per-step storage to disk (long drives): the same numbers as in memory,
+bit for bit; the folder format saved, loaded and refused when damaged; today's ``.npz`` as
+before; and a streamed solve's peak RSS that does not grow with the drive."""
+import json
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import ddp.steps
+from ddp import RowFile, Solution, SolutionMismatch, solve, storage_bytes
+from phev_cosim.dp.forward import forward_pass
+from phev_cosim.dp.policy import forward_interpolated
+from phev_cosim.dp.problem import MeshSpec
+from phev_cosim.dp.variants import VARIANTS
+
+
+@pytest.fixture(scope="module")
+def problems(params, udds):
+    cyc = udds.window(0, 160)
+    return {v: VARIANTS[v].problem(params, cyc, MeshSpec(n_s=61)) for v in ("thesis", "recommended")}
+
+
+@pytest.mark.parametrize("variant", ["thesis", "recommended"])
+def test_streamed_solve_is_bit_identical(problems, tmp_path, monkeypatch, variant):
+    """A window of UDDS: policy, J, L, feasibility and the forward pass equal in-memory storage
+    bit for bit, with windows of a few rows so that many windows are mapped and dropped."""
+    prob = problems[variant]
+    lvl = prob.level_set
+    kw = {"store_feasible": not lvl, "store_all_c2g": True}
+    mem = solve(prob, **kw)
+    monkeypatch.setattr(ddp.steps, "WINDOW_BYTES", 7 * 50 * 61 * 4)      # 7 rows of J, fewer of others
+    st = solve(prob, **kw, stream_to=tmp_path / "s.tmp")
+    assert st.streamed and not mem.streamed and st.policy.rows_per_window < prob.n_steps // 4
+    held = mem.policy.nbytes + mem.c2g.codes.nbytes + (mem.level.codes.nbytes if lvl else mem.feasible.nbytes)
+    assert storage_bytes(prob, **kw) == held          # what streaming keeps out of memory
+    assert np.array_equal(np.asarray(st.policy), mem.policy)
+    assert np.array_equal(st.c2g0, mem.c2g0)
+    assert np.array_equal(np.asarray(st.c2g), np.asarray(mem.c2g))
+    if lvl:
+        assert np.array_equal(np.asarray(st.level), np.asarray(mem.level))
+        assert np.array_equal(st.level.scale, mem.level.scale)
+    else:
+        assert np.array_equal(np.asarray(st.feasible), mem.feasible)
+    path = st.save(tmp_path / "sol.ddp")
+    assert not (tmp_path / "s.tmp").exists()                  # the stream folder became the solution
+    back = Solution.load(path, expect=prob.metadata())
+    fwd = forward_interpolated if lvl else forward_pass
+    a, b = fwd(prob, mem, 0.8), fwd(prob, back, 0.8)
+    assert a[0].equals(b[0]) and a[1] == b[1]
+    # the streamed solution also writes today's .npz, which loads as it always did
+    z = Solution.load(back.save(tmp_path / "sol.npz"))
+    assert not z.streamed and np.array_equal(z.policy, mem.policy)
+
+
+def test_npz_loads_as_before_and_folder_round_trip(problems, tmp_path):
+    prob = problems["thesis"]
+    mem = solve(prob, store_feasible=True)
+    z = Solution.load(mem.save(tmp_path / "a.npz"), expect=prob.metadata())
+    assert isinstance(z.policy, np.ndarray) and np.array_equal(z.policy, mem.policy)
+    f = Solution.load(mem.save(tmp_path / "a.ddp"), expect=prob.metadata())      # in memory -> folder
+    assert f.streamed and np.array_equal(np.asarray(f.policy), mem.policy)
+    assert np.array_equal(f.feasible_at(5), mem.feasible_at(5))
+
+
+def _refused(path) -> str:
+    with pytest.raises(SolutionMismatch) as e:
+        Solution.load(path)
+    msg = str(e.value)
+    assert str(path) in msg and "\n" not in msg
+    return msg
+
+
+def test_damaged_folder_refused_in_one_line(problems, tmp_path):
+    prob = problems["thesis"]
+    mem = solve(prob, store_feasible=True)
+    d = mem.save(tmp_path / "b.ddp")
+    pol = d / "policy.npy"
+    data = pol.read_bytes()
+    pol.write_bytes(data[: len(data) // 2])
+    assert "truncated" in _refused(d)
+    pol.write_bytes(data)
+    idx = json.loads((d / "solution.json").read_text())
+    (d / "solution.json").write_text(json.dumps({**idx, "format": "ddp-solution-folder-99"}))
+    assert "folder format" in _refused(d)
+    (d / "solution.json").unlink()
+    assert "solution.json" in _refused(d)
+
+
+def test_row_file_windows(tmp_path):
+    f = RowFile(tmp_path / "r.npy", (10, 3), np.int32, window_bytes=24)     # two rows a window
+    for k in range(9, -1, -1):
+        f[k] = [k, 2 * k, 3 * k]
+    f.finish()
+    g = RowFile(tmp_path / "r.npy", window_bytes=24)
+    assert np.array_equal(np.asarray(g), np.arange(10)[:, None] * [1, 2, 3])
+    assert np.array_equal(np.load(tmp_path / "r.npy"), np.asarray(g))        # a plain .npy file
+    assert g[7, [0, 2]].tolist() == [7, 21] and g.nbytes <= 24
+    with pytest.raises(ValueError, match="read only"):
+        g[0] = [1, 2, 3]
+
+
+_MEASURE = textwrap.dedent("""
+    import json, resource, sys
+    import numpy as np
+    from ddp import solve, storage_bytes
+    from phev_cosim import load_cycle, load_params
+    from phev_cosim.dp.problem import MeshSpec
+    from phev_cosim.dp.variants import VARIANTS
+    from phev_cosim.model.cycles import DriveCycle
+    reps, folder = int(sys.argv[1]), sys.argv[2]
+    u = load_cycle("udds")
+    day = DriveCycle("day", np.tile(u.speed[:-1], reps), 1.0, "synthetic")
+    prob = VARIANTS["thesis"].problem(load_params(), day, MeshSpec(n_s=421))
+    solve(prob, store_feasible=True, store_all_c2g=True, stream_to=folder)
+    print(json.dumps({"peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+                      "storage": storage_bytes(prob, store_all_c2g=True, store_feasible=True)}))
+""")
+
+
+def test_streamed_peak_rss_does_not_grow_with_the_drive(tmp_path):
+    """A synthetic drive of UDDS laps, solved streamed in a fresh process (peak RSS is the
+    process's own), once and three times as long: the storage triples (to 280 MB at 421 SOC
+    points with J of every step kept), the peak RSS grows by less than a tenth of that growth."""
+    runs = []
+    for reps in (1, 3):
+        out = subprocess.run([sys.executable, "-c", _MEASURE, str(reps), str(tmp_path / f"s{reps}")],
+                             capture_output=True, text=True, check=True, env={"NUMBA_NUM_THREADS": "1",
+                                                                               **_env()})
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    grow_storage = runs[1]["storage"] - runs[0]["storage"]
+    assert grow_storage > 150e6
+    assert runs[1]["peak"] - runs[0]["peak"] < 0.1 * grow_storage
+    assert runs[1]["peak"] < runs[1]["storage"]          # in memory the storage alone would exceed it
+
+
+def _env():
+    import os
+    return {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
