@@ -282,7 +282,7 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(tasks), desc="validate (solve and replay)", unit="mesh")
-    for (_, v, n, _), res, err in run_tasks(_mesh_task, tasks, executor, cfg.workers, scheduler):
+    for (_, v, n, *_), res, err in run_tasks(_mesh_task, tasks, executor, cfg.workers, scheduler):
         if err is not None:
             raise RuntimeError(f"validation of {v.name} at {n} SOC points failed: {err}") from err
         results.append(res)
