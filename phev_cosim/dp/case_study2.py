@@ -57,11 +57,12 @@ class AlwaysOnProblem:
 
     def mechanical(self, k: int):
         v, a = self.cycle.speed[k], self._accel[k]
+        g = 0.0 if self.cycle.grade is None else self.cycle.grade[k]
         if self.tmg1 is None:
             w, te = self._args
-            return ddp_mechanical_step(self.params, ON2ON, w, te, v, a, self.dt, self.options)
+            return ddp_mechanical_step(self.params, ON2ON, w, te, v, a, self.dt, self.options, grade=g)
         w, te, tm = self._args
-        return ddp_four_variable_step(self.params, w, te, tm, v, a, self.dt, self.options)
+        return ddp_four_variable_step(self.params, w, te, tm, v, a, self.dt, self.options, grade=g)
 
     def stage(self, k: int) -> Stage:
         m = self.mechanical(k)

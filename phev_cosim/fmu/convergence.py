@@ -29,7 +29,7 @@ def _run(fmu, cycle, integrator: str, h: float) -> dict:
     on, T = engine_schedule(cycle)
     t0 = time.perf_counter()
     with FmuRunner(fmu, {"soc0": SOC0, "h": h, "integrator": integrator}) as r:
-        df = run_schedule(r, cycle.speed, cycle.accel, on, T)
+        df = run_schedule(r, cycle.speed, cycle.accel, on, T, grade=cycle.grade)
     last = df.iloc[-1]
     return {"integrator": integrator, "h_s": h, "soc_final": last["soc"], "fuel_g": last["fuel_mass"],
             "E_batt_kJ": last["E_batt"] / 1e3, "distance_m": last["distance"], "wall_s": time.perf_counter() - t0}

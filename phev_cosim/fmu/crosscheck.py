@@ -40,6 +40,8 @@ def open_loop_inputs(problem: PHEVProblem, sol: Solution, soc0: float) -> tuple[
                           "T_e_cmd": [c[1] for c in cmds]})
     if problem.speed_steps:
         steps["omega_ce_cmd"] = [c[2] for c in cmds]
+    if problem.cycle.grade is not None:
+        steps["grade"] = problem.cycle.grade[:len(steps)]
     start = {"soc0": s.soc0, "engine_on0": s.omega0 > 0, "omega_ce0": s.omega0, **fmu_switches(problem)}
     return steps, start
 
@@ -52,16 +54,18 @@ def write_crosscheck(fmu_path: str | Path, steps: pd.DataFrame, start: dict, out
     with FmuRunner(fmu_path, {**start, "h": h}) as r:
         ref = run_schedule(r, steps["v"].to_numpy(), steps["a"].to_numpy(), steps["engine_on"].to_numpy(),
                            steps["T_e_cmd"].to_numpy(), dt,
-                           steps["omega_ce_cmd"].to_numpy() if "omega_ce_cmd" in steps else None)
+                           steps["omega_ce_cmd"].to_numpy() if "omega_ce_cmd" in steps else None,
+                           steps["grade"].to_numpy() if "grade" in steps else None)
     # inputs: the held value of step k on [t_k, t_k+1]; at each t_k the old and the new value
     rows = []
-    steered = "omega_ce_cmd" in steps
+    steered, graded = "omega_ce_cmd" in steps, "grade" in steps
     for k, r_ in enumerate(steps.itertuples(index=False)):
         t0, t1 = k * dt, (k + 1) * dt
-        extra = (r_.omega_ce_cmd,) if steered else ()
+        extra = ((r_.omega_ce_cmd,) if steered else ()) + ((r_.grade,) if graded else ())
         rows.append((t0, r_.v, r_.a, int(bool(r_.engine_on)), r_.T_e_cmd, *extra))
         rows.append((t1, r_.v + r_.a * dt, r_.a, int(bool(r_.engine_on)), r_.T_e_cmd, *extra))
-    inp = pd.DataFrame(rows, columns=["time", "v", "a", "engine_on", "T_e_cmd"] + (["omega_ce_cmd"] if steered else []))
+    inp = pd.DataFrame(rows, columns=["time", "v", "a", "engine_on", "T_e_cmd"] + (["omega_ce_cmd"] if steered else [])
+                       + (["grade"] if graded else []))
     files = {"in": out / f"{model}_in.csv", "ref": out / f"{model}_ref.csv", "opt": out / f"{model}_ref.opt"}
     atomic_write_text(files["in"], inp.to_csv(index=False, float_format="%.17g"))
     ref_out = ref.rename(columns={"t_s": "time"})[["time", *REF_OUTPUTS]]

@@ -176,13 +176,15 @@ class FmuRunner:
 
 
 def run_schedule(runner: FmuRunner, speed: np.ndarray, accel: np.ndarray, engine_on: np.ndarray,
-                 torque: np.ndarray, dt: float = 1.0, omega_cmd: np.ndarray | None = None) -> pd.DataFrame:
+                 torque: np.ndarray, dt: float = 1.0, omega_cmd: np.ndarray | None = None,
+                 grade: np.ndarray | None = None) -> pd.DataFrame:
     """Open loop: apply input ``k`` over ``[k dt, (k+1) dt]``; row 0 is the initial state.
-    ``omega_cmd``: the engine-speed commands of an FMU run with ``speed_control = command``."""
+    ``omega_cmd``: the engine-speed commands of an FMU run with ``speed_control = command``;
+    ``grade``: the road's angle per step (rad), for a drive with a grade."""
     rows = [{"t_s": runner.t, **runner.get()}]
     for k in range(len(engine_on)):
         if not runner.step(dt, speed[k], accel[k], engine_on[k], torque[k],
-                           None if omega_cmd is None else omega_cmd[k]):
+                           None if omega_cmd is None else omega_cmd[k], None if grade is None else float(grade[k])):
             msgs = "; ".join(m for _, _, m in runner.messages[-3:])
             raise RuntimeError(f"the FMU refused the step at t = {runner.t:g} s: {msgs}")
         rows.append({"t_s": runner.t, **runner.get()})

@@ -574,9 +574,9 @@ def four_variable_shafts(p: Params, omega_ce, T_e, T_mg1, omega_r2, omega_r2_dot
 
 
 def ddp_four_variable_step(p: Params, omega_ce, T_e, T_mg1, v, v_dot, dt: float,
-                           opts: ModelOptions) -> MechanicalStep:
+                           opts: ModelOptions, grade=0.0) -> MechanicalStep:
     """The SOC-free part of a Case Study 2 step (engine always on, T_e and T_mg1 meshed)."""
-    rl = road_load(p, v, v_dot)
+    rl = road_load(p, v, v_dot, grade)
     sh = four_variable_shafts(p, omega_ce, T_e, T_mg1, rl["omega_r2"], rl["omega_r2_dot"], rl["T_road"])
     T_mg2, T_fb, _ = mg2_saturate(p, sh["T_mg2_star"], rl["omega_r2"], True)
     el = electric_power(p, sh["T_mg1"], sh["omega_s1"], T_mg2, rl["omega_r2"], opts)
