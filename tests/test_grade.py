@@ -3,6 +3,7 @@ hand, the flat road unchanged bit for bit, the DDP's step against the FMU on a r
 graded hill of a few minutes solved and replayed."""
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -181,3 +182,20 @@ def test_cycles_cli_shows_elevation_and_one_line_warning(tmp_path, capsys):
                        text=True)
     err = r.stderr.strip().splitlines()
     assert r.returncode == 0 and len(err) == 1 and err[0].startswith("warning: ") and "lat" in err[0]
+
+
+def test_steered_engine_step_matches_fmu_on_a_ramp(params, fmu_path):
+    """A running engine held at 250 rad/s at 80 N*m, 15 m/s up 4%: the steered DDP step's fuel
+    and pack energy (mid-step, linear maps) against the FMU's integral with the speed command."""
+    th = math.atan(0.04)
+    opts = replace(VARIANTS["recommended"].options(), steer=True, trace_miss=True)
+    m = ddp_mechanical_step(params, ON2ON, 250.0, 80.0, 15.0, 0.0, 1.0, opts, omega_next=250.0, grade=th)
+    flat = ddp_mechanical_step(params, ON2ON, 250.0, 80.0, 15.0, 0.0, 1.0, opts, omega_next=250.0)
+    start = {"soc0": 0.6, "h": 0.001, "engine_on0": True, "omega_ce0": 250.0, "speed_control": "command",
+             "trace_miss": True}
+    with FmuRunner(fmu_path, start) as r:
+        assert r.step(1.0, 15.0, 0.0, True, 80.0, 250.0, grade=th)
+        out = r.get()
+    assert bool(m.feasible) and float(m.fuel_g) == pytest.approx(out["fuel_mass"], rel=1e-3)
+    assert abs(float(m.P_batt) - out["E_batt"]) < 0.01 * abs(out["E_batt"])
+    assert abs(float(flat.P_batt) - out["E_batt"]) > 10 * abs(float(m.P_batt) - out["E_batt"])

@@ -178,7 +178,9 @@ def prune(cache_dir: str | Path, max_bytes: int | None = None, keep: tuple[str, 
             freed += f.stat().st_size
             f.unlink(missing_ok=True)
             removed.append(n)
-    live = sorted((f for f in d.rglob("*") if f.is_file() and not f.name.endswith((".lock", ".tmp"))),
+    # a solve streaming into a temporary folder is not an entry yet
+    live = sorted((f for f in d.rglob("*") if f.is_file() and not f.name.endswith((".lock", ".tmp"))
+                   and not f.parent.name.endswith(".tmp")),
                   key=lambda f: f.stat().st_atime)
     size = sum(f.stat().st_size for f in live)
     if max_bytes is not None:
