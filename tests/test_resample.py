@@ -106,3 +106,13 @@ def test_cli_gap_rules(tmp_path, capsys):
     assert main(["cycles", "--cycle", str(p), "--bridge-gaps"]) == 0
     assert main(["cycles", "--cycle", str(p), "--max-gap", "20"]) == 0
     assert main(["cycles", "--cycle", str(p), "--max-gap", "-1"]) == 2
+
+
+def test_noisy_elevation_while_creeping(tmp_path):
+    """A car creeping at 0.2 m/s on a flat road whose logged elevation jitters by 5 cm: over the
+    10 m the grade is read over, the jitter is well under 2%, not the 25% of 5 cm in 20 cm."""
+    t = np.arange(0.0, 121.0)
+    v = np.where(t < 60, 0.2, np.minimum(0.2 + (t - 60) * 0.5, 15.0))
+    z = 50.0 + 0.05 * np.where(np.arange(len(t)) % 2, 1.0, -1.0)
+    c = load_cycle(_csv(tmp_path, t, v, extra=("elevation_m", z)))
+    assert np.max(np.abs(np.tan(c.grade))) < 0.02

@@ -31,6 +31,7 @@ BUILTIN = ("udds", "hwfet", "us06", "ftp75", "wltc_3b")
 #: the grade columns a cycle file may carry, and their scale to rise over run (elevation: metres)
 GRADE_COLUMNS = {"grade": 1.0, "grade_pct": 0.01, "elevation_m": None}
 MAX_GRADE = 0.35       # rise over run: steeper than any public road; a unit or file error
+GRADE_BASE_M = 10.0    # m of road at least over which a grade is derived from elevations
 #: default longest interval between two samples (s) that is resampled without being asked to
 DEFAULT_MAX_GAP = 10.0
 
@@ -280,9 +281,10 @@ def _grade_on_grid(t, v, name, values, grid, speed, dt, source) -> np.ndarray:
     """The road's angle over each step of the resampled trace (rad; formulation §2).
 
     ``grade``/``grade_pct``: the sample's grade, linear in time between samples. ``elevation_m``:
-    the elevation as a function of distance (linear between samples; at a standstill the last
-    sample's), read at each grid point's distance, the angle over each step ``asin`` of its rise
-    over the step's distance along the road (0 for a step that does not move).
+    the elevation as a function of the distance along the road (linear between samples; at a
+    standstill the last sample's); each step's angle is ``asin`` of the rise over the step's
+    road, widened about its middle to at least :data:`GRADE_BASE_M` (within the drive), so that
+    a logged elevation's noise over a few centimetres of creeping is not read as a wall.
     """
     if GRADE_COLUMNS[name] is not None:
         return np.arctan(values if _same_grid(t, grid) else np.interp(grid, t, values))
@@ -290,8 +292,11 @@ def _grade_on_grid(t, v, name, values, grid, speed, dt, source) -> np.ndarray:
     # at a standstill the distance repeats: keep the last sample of each distance
     keep = np.append(D[1:] > D[:-1], True)
     s = np.concatenate([[0.0], np.cumsum(0.5 * (speed[:-1] + speed[1:]) * dt)])
-    z = np.interp(s, D[keep], values[keep]) if keep.sum() > 1 else np.full(len(s), values[-1])
-    ds, dz = np.diff(s), np.diff(z)
+    def z(x):
+        return np.interp(x, D[keep], values[keep]) if keep.sum() > 1 else np.full(np.shape(x), values[-1])
+    mid, half = 0.5 * (s[:-1] + s[1:]), 0.5 * np.maximum(np.diff(s), GRADE_BASE_M)
+    lo, hi = np.maximum(mid - half, 0.0), np.minimum(mid + half, s[-1])
+    ds, dz = hi - lo, z(hi) - z(lo)
     with np.errstate(divide="ignore", invalid="ignore"):
         rise = np.where(ds > 0, dz / ds, 0.0)
     steep = np.flatnonzero(np.abs(rise) > MAX_GRADE / math.sqrt(1 + MAX_GRADE ** 2))   # tan > MAX_GRADE
