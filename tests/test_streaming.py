@@ -139,3 +139,34 @@ def test_streamed_peak_rss_does_not_grow_with_the_drive(tmp_path):
 def _env():
     import os
     return {k: v for k, v in os.environ.items() if k != "NUMBA_NUM_THREADS"}
+
+
+def test_cache_streams_a_long_drive_and_sets_a_damaged_folder_aside(problems, tmp_path, monkeypatch):
+    """validate's cache: a problem above the streaming threshold is solved into a folder, found
+    again the next time, and a damaged folder is set aside with a one-line warning and rebuilt."""
+    import phev_cosim.validation.validate as V
+    prob = problems["recommended"]
+    monkeypatch.setattr(V, "STREAM_ABOVE_BYTES", 0)           # stream whatever the size
+    cache = tmp_path / "cache"
+    sol, cached = V.solve_cached(prob, cache)
+    path = V.solution_path(prob, cache)
+    assert not cached and sol.streamed and path.suffix == ".ddp" and path.is_dir()
+    assert not [p for p in cache.iterdir() if p.name.endswith(".tmp")]
+    again, cached = V.solve_cached(prob, cache)
+    assert cached and np.array_equal(np.asarray(again.policy), np.asarray(sol.policy))
+    data = (path / "level.npy").read_bytes()
+    (path / "level.npy").write_bytes(data[: len(data) // 2])
+    warnings = []
+    third, cached = V.solve_cached(prob, cache, log=warnings.append)
+    assert not cached and len(warnings) == 1 and "set aside" in warnings[0] and "truncated" in warnings[0]
+    assert np.array_equal(np.asarray(third.level), np.asarray(sol.level))
+
+
+def test_solve_cli_streams(tmp_path, capsys):
+    from phev_cosim.cli import main
+    out = tmp_path / "sol.ddp"
+    assert main(["solve", "--variant", "thesis", "--soc-points", "41", "--stream", "--out", str(out),
+                 "--no-progress"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["solution_file"] == str(out) and Solution.load(out).streamed
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]

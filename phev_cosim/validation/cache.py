@@ -173,6 +173,7 @@ def prune(cache_dir: str | Path, max_bytes: int | None = None, keep: tuple[str, 
     for f in files:
         n = f.name
         stale = (n.endswith(".tmp") and now - f.stat().st_mtime > STALE_TMP_S) or ".bad-" in n \
+            or ".bad-" in f.parent.name \
             or (n.startswith("PhevPowertrain_") and n.endswith(".fmu") and not n.endswith(f"_{tag}.fmu"))
         if stale and n not in keep:
             freed += f.stat().st_size
