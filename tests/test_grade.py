@@ -142,6 +142,9 @@ def test_fmu_grade_is_a_last_input_with_default_zero(fmu_path, params):
                 r.step(1.0, 10.0 + k, 1.0, False, 0.0, grade=grade)
             runs.append(r.get())
     assert runs[0] == runs[1] and runs[2]["E_batt"] > runs[0]["E_batt"]
+    with FmuRunner(fmu_path, {"soc0": 0.6}) as r:                    # a wall is refused, not run
+        assert not r.step(1.0, 10.0, 0.0, False, 0.0, grade=2.0)
+        assert "road grade 2 rad" in r.messages[-1][2]
 
 
 def hill_csv(tmp_path):
