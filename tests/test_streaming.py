@@ -113,16 +113,30 @@ _MEASURE = textwrap.dedent("""
     reps, folder = int(sys.argv[1]), sys.argv[2]
     u = load_cycle("udds")
     day = DriveCycle("day", np.tile(u.speed[:-1], reps), 1.0, "synthetic")
-    prob = VARIANTS["thesis"].problem(load_params(), day, MeshSpec(n_s=421))
+    p = load_params()
+    # a short solve first, so that compiling the kernels (when numba's cache cannot serve them)
+    # is not part of the peak; then the peak is reset (Linux: clear_refs 5) where allowed
+    solve(VARIANTS["thesis"].problem(p, u.window(0, 30), MeshSpec(n_s=421)), store_feasible=True,
+          store_all_c2g=True, stream_to=folder + ".warm")
+    try:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        reset = True
+    except OSError:
+        reset = False
+    prob = VARIANTS["thesis"].problem(p, day, MeshSpec(n_s=421))
     solve(prob, store_feasible=True, store_all_c2g=True, stream_to=folder)
-    print(json.dumps({"peak": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-                      "storage": storage_bytes(prob, store_all_c2g=True, store_feasible=True)}))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    if reset:
+        with open("/proc/self/status") as f:
+            peak = next(int(line.split()[1]) * 1024 for line in f if line.startswith("VmHWM:"))
+    print(json.dumps({"peak": peak, "storage": storage_bytes(prob, store_all_c2g=True, store_feasible=True)}))
 """)
 
 
 def test_streamed_peak_rss_does_not_grow_with_the_drive(tmp_path):
     """A synthetic drive of UDDS laps, solved streamed in a fresh process (peak RSS is the
-    process's own), once and three times as long: the storage triples (to 280 MB at 421 SOC
+    process's own, from after a warm-up solve), once and three times as long: the storage triples (to 280 MB at 421 SOC
     points with J of every step kept), the peak RSS grows by less than a tenth of that growth."""
     runs = []
     for reps in (1, 3):
