@@ -38,36 +38,46 @@ def _vehicle_and_cycle(a):
     """Load (and so check) the vehicle and the cycle before any work."""
     from ..model.cycles import load_cycle
     from ..model.params import load_params
-    return load_params(a.params), load_cycle(a.cycle, unit=a.cycle_unit)
+    return load_params(a.params), load_cycle(a.cycle, **opt.cycle_kw(a))
 
 
 def cmd_cycles(a) -> int:
     from ..model.cycles import BUILTIN, load_cycle
     names = [a.cycle] if a.cycle else list(BUILTIN)
-    cycles = [load_cycle(n, unit=a.cycle_unit) for n in names]            # all checked before printing
+    cycles = [load_cycle(n, **opt.cycle_kw(a)) for n in names]            # all checked before printing
     for c in cycles:
         d = c.describe()
+        hill = "" if c.grade is None else (f", elevation +{d['elevation_gain_m']:.1f} m / -{d['elevation_loss_m']:.1f} m, "
+                                           f"steepest {d['max_grade_pct']:.1f}%")
         print(f"{d['name']:>8}: {d['samples']} samples, {d['duration_s']:.0f} s, {d['distance_km']:.3f} km "
-              f"({d['distance_mi']:.3f} mi), top {d['top_speed_kmh']:.1f} km/h ({d['top_speed_mph']:.1f} mph)  "
+              f"({d['distance_mi']:.3f} mi), top {d['top_speed_kmh']:.1f} km/h ({d['top_speed_mph']:.1f} mph){hill}  "
               f"[{d['source']}]")
     return 0
 
 
 def cmd_solve(a) -> int:
-    from ddp import solve
+    from ddp import solve, storage_bytes
 
     from ..dp.forward import forward_pass, no_path_reasons
     from ..dp.policy import forward_interpolated
     from ..dp.problem import MeshSpec
+    from ..validation.validate import STREAM_ABOVE_BYTES
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
     if len(a.variant) != 1:
         raise InputError(f"--variant {','.join(a.variant)}: solve takes one variant")
     v = opt.variants_of(a)[0]
     prob = v.problem(params, cycle, MeshSpec(n_w=a.omega_points, n_s=a.soc_points, n_T=a.torque_points))
-    out = Path(a.out) if a.out else Path("build") / f"solution_{cycle.name}_{v.name}_{a.soc_points}.npz"
-    sol = solve(prob, engine=a.engine, memory_budget=a.memory_budget, store_all_c2g=a.store_all_c2g or prob.level_set,
-                progress=not a.no_progress)
+    keep_c2g = a.store_all_c2g or prob.level_set
+    stream = a.stream or storage_bytes(prob, store_all_c2g=keep_c2g) > STREAM_ABOVE_BYTES
+    ext = "ddp" if stream else "npz"
+    out = Path(a.out) if a.out else Path("build") / f"solution_{cycle.name}_{v.name}_{a.soc_points}.{ext}"
+    stream_to = None
+    if stream:
+        import os
+        stream_to = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+    sol = solve(prob, engine=a.engine, memory_budget=a.memory_budget, store_all_c2g=keep_c2g,
+                progress=not a.no_progress, stream_to=stream_to)
     predictions = []
     for soc0 in a.soc0:
         df, pred = (forward_interpolated if prob.level_set else forward_pass)(prob, sol, soc0, a.omega0)
@@ -113,7 +123,8 @@ def cmd_validate(a) -> int:
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
     pts = tuple(a.soc_points)
-    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, soc_points=pts,
+    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, cycle_max_gap=a.max_gap,
+                           cycle_bridge_gaps=a.bridge_gaps, params=a.params, soc_points=pts,
                            soc0s=tuple(a.soc0), variants=opt.variants_of(a), mode=a.mode, h=a.h,
                            h_check=a.h_check, n_w=a.omega_points, n_T=a.torque_points, engine=a.engine,
                            workers=a.workers, cache_dir=a.cache_dir, trajectories_for=tuple(sorted({min(pts), max(pts)})))
@@ -244,7 +255,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--omega0", type=opt.non_negative_float("an engine speed in rad/s"), default=None,
                    help="initial engine speed of the prediction, rad/s (default: the best one)")
     p.add_argument("--store-all-c2g", action="store_true", help="keep the cost-to-go of every step")
-    p.add_argument("--out", default=None, help="solution file (default build/solution_<cycle>_<variant>_<points>.npz)")
+    p.add_argument("--out", default=None, help="solution file (default build/solution_<cycle>_<variant>_<points>.npz, "
+                                               "or .ddp, a folder, for a streamed solve)")
+    p.add_argument("--stream", action="store_true",
+                   help="stream the per-step storage to disk (a .ddp folder) instead of holding it in memory; "
+                        "automatic when it would exceed 1 GiB (long drives)")
     p.add_argument("--trajectory", default=None, help="write each prediction step by step as CSV here")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_solve)
@@ -320,8 +335,23 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _one_line_warnings() -> None:
+    """A cycle file's unused column and the like: one line on stderr, ``warning: ...``."""
+    import warnings
+
+    from ..model.cycles import CycleWarning
+    fmt = warnings.formatwarning
+
+    def one_line(message, category, filename, lineno, line=None):
+        if issubclass(category, CycleWarning):
+            return f"warning: {message}\n"
+        return fmt(message, category, filename, lineno, line)
+    warnings.formatwarning = one_line
+
+
 def main(argv: list[str] | None = None) -> int:
     from ddp import MemoryBudgetError
+    _one_line_warnings()
     ap = build_parser()
     try:
         a = ap.parse_args(argv)

@@ -35,7 +35,7 @@ def _booked(problem: PHEVProblem, replay: pd.DataFrame):
     soc = replay["soc"].to_numpy()
     cyc = problem.cycle
     m = ddp_mechanical_step(problem.params, case, w, T, cyc.speed[:n], cyc.accel[:n], problem.dt, problem.options,
-                            omega_next=problem.steer_target(node, u))
+                            omega_next=problem.steer_target(node, u), grade=problem.grade_at(np.arange(n)))
     nxt, _ = ddp_soc_step(problem.params, soc[:n], m.P_batt, m.start, problem.dt, problem.d_soc, problem.options)
     return case, node, u, m, nxt
 

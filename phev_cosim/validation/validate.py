@@ -24,6 +24,7 @@ from ..dp.variants import RECOMMENDED, THESIS, Variant
 from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
 from ..io import atomic_write_text, dumps_checked
+from ..model.cycles import DEFAULT_MAX_GAP
 from .cache import read_json_or_none
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
@@ -44,6 +45,8 @@ class ValidationConfig:
 
     cycle: str = "udds"
     cycle_unit: str | None = None
+    cycle_max_gap: float = DEFAULT_MAX_GAP  # s: a longer gap in a cycle file is refused ...
+    cycle_bridge_gaps: bool = False       # ... unless bridged (formulation §2)
     params: str | None = None
     soc_points: tuple[int, ...] = (221, 421, 621, 821, 1021, 1221, 1421, 1621)
     soc0s: tuple[float, ...] = (0.8, 0.3)
@@ -88,7 +91,8 @@ def problem_for(cfg: ValidationConfig, variant: Variant, n_s: int, params=None):
     """The DDP problem of one variant and SOC mesh."""
     from ..dp.problem import MeshSpec
     from ..model.cycles import load_cycle
-    return variant.problem(params if params is not None else load_vehicle(cfg), load_cycle(cfg.cycle, unit=cfg.cycle_unit),
+    cycle = load_cycle(cfg.cycle, unit=cfg.cycle_unit, max_gap_s=cfg.cycle_max_gap, bridge_gaps=cfg.cycle_bridge_gaps)
+    return variant.problem(params if params is not None else load_vehicle(cfg), cycle,
                            MeshSpec(n_w=cfg.n_w, n_s=n_s, n_T=cfg.n_T))
 
 
@@ -97,14 +101,30 @@ def cache_key(problem) -> str:
     return hashlib.sha256(json.dumps(problem.metadata(), sort_keys=True).encode()).hexdigest()[:20]
 
 
+#: a solve whose per-step storage exceeds this streams it to a folder in the cache (a long
+#: drive) instead of holding it in memory and writing one ``.npz``
+STREAM_ABOVE_BYTES = 2**30
+
+
+def streams(problem) -> bool:
+    """Is this problem's solution streamed to disk (a folder) rather than held in memory?"""
+    from ddp import storage_bytes
+    return storage_bytes(problem, store_all_c2g=problem.level_set,
+                         store_feasible=not problem.level_set) > STREAM_ABOVE_BYTES
+
+
 def solution_path(problem, cache_dir: str | Path) -> Path:
-    return Path(cache_dir) / f"ddp_{cache_key(problem)}.npz"
+    """The cached solution: one ``.npz``, or a folder (``.ddp``) for a streamed solve."""
+    return Path(cache_dir) / f"ddp_{cache_key(problem)}.{'ddp' if streams(problem) else 'npz'}"
 
 
-def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=print):
+def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=print, progress: bool = False):
     """The DDP solution with per-step feasibility (and J, L for a level-set problem), from the
     cache when it is there and belongs to this problem; a file that cannot be read or belongs
-    to another problem is set aside with a one-line warning and solved again."""
+    to another problem is set aside with a one-line warning and solved again. A long drive's
+    solve streams to a temporary folder beside it, renamed into place when done."""
+    import os
+
     from ddp import Solution, SolutionMismatch, solve
 
     from .cache import set_aside
@@ -120,8 +140,10 @@ def solve_cached(problem, cache_dir: str | Path, engine: str = "numba", log=prin
             log(f"warning: {set_aside(path, why)}")
         except SolutionMismatch as e:
             log(f"warning: {set_aside(path, str(e))}")
+    stream_to = path.with_name(f".{path.name}.{os.getpid()}.tmp") if path.suffix == ".ddp" else None
     # a nearest-node replay needs the feasibility of every step, a level-set one J and L
-    sol = solve(problem, engine=engine, store_feasible=not problem.level_set, store_all_c2g=problem.level_set)
+    sol = solve(problem, engine=engine, store_feasible=not problem.level_set, store_all_c2g=problem.level_set,
+                stream_to=stream_to, progress=progress)
     sol.save(path)
     return sol, False
 
@@ -139,9 +161,9 @@ def _replay_key(cfg: ValidationConfig, sol_path: Path, fmu_path: Path, soc0: flo
 
 
 def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, fmu_path: str, sol=None,
-             log=print) -> dict:
+             log=print, progress: bool = False) -> dict:
     """Every replay of one (variant, mesh), each from the replay cache if it was done (the
-    solution is loaded from ``sol_path`` unless given)."""
+    solution is loaded from ``sol_path`` unless given; ``progress``: a bar over each replay's steps)."""
     from ddp import Solution
 
     from ..fmu.run import FmuRunner
@@ -167,7 +189,7 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                     t1 = time.perf_counter()
                     if pred is None:
                         pred = prediction_of(prob, sol, soc0)
-                    r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred)
+                    r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred, progress=progress)
                     replay_s = time.perf_counter() - t1
                     summary = r.summary.to_dict()
                     traj = {"fmu": r.trajectory.to_dict("list"), "ddp": r.ddp.to_dict("list")} if keep and not tag else None
@@ -199,13 +221,15 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
 def _mesh_task(task) -> dict:
     """One task of a worker: solve (or load) one (variant, mesh) with the worker's thread, then
     replay it from every SOC_0."""
-    cfg, variant, n_s, fmu_path = task
+    cfg, variant, n_s, fmu_path, *rest = task
+    bars = bool(rest and rest[0])           # progress bars over the steps (a task in the main process)
     t0 = time.perf_counter()
     prob = problem_for(cfg, variant, n_s)
     warnings: list[str] = []                # a damaged cache file set aside: reported by the parent
-    sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append)
+    sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append, progress=bars)
     t1 = time.perf_counter()
-    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol, log=warnings.append)
+    res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol, log=warnings.append,
+                   progress=bars)
     for r in res["rows"]:
         r.update({"solve_s": sol.meta["seconds_total"], "solve_cached": cached})
     res.update({"solve_wall_s": t1 - t0, "replays_wall_s": time.perf_counter() - t1, "warnings": warnings})
@@ -267,14 +291,15 @@ def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, schedu
     params = load_vehicle(cfg)
     fmu = fmu_for(params, cfg.cache_dir, log=log)
     t0 = time.perf_counter()
-    tasks = sorted([(cfg, v, n, str(fmu)) for v in cfg.variants for n in cfg.soc_points],
+    in_process = executor == "local" and (cfg.workers == 1 or len(cfg.variants) * len(cfg.soc_points) == 1)
+    tasks = sorted([(cfg, v, n, str(fmu), progress and in_process) for v in cfg.variants for n in cfg.soc_points],
                    key=lambda t: -(t[2] * (2.5 if t[1].interpolation != "nearest" else 1.0)))  # largest first
     results = []
     bar = None
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(tasks), desc="validate (solve and replay)", unit="mesh")
-    for (_, v, n, _), res, err in run_tasks(_mesh_task, tasks, executor, cfg.workers, scheduler):
+    for (_, v, n, *_), res, err in run_tasks(_mesh_task, tasks, executor, cfg.workers, scheduler):
         if err is not None:
             raise RuntimeError(f"validation of {v.name} at {n} SOC points failed: {err}") from err
         results.append(res)
