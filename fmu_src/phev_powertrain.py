@@ -12,11 +12,13 @@ initialization, after terminate, at a communication point that is not the curren
 than ``max_step``) returns discard with a logged error. docs/fmu.md says what the C layer still
 does that the slave cannot change (a second fmi2FreeInstance).
 """
+import json
 import os
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from phev_cosim.fmu.identity import vehicle_id
 from phev_cosim.fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR, PowertrainSimulator, StepError
 from phev_cosim.model.params import load_params
 from phev_cosim.model.powertrain import CONSTRAINTS
@@ -51,6 +53,12 @@ class PhevPowertrain(Fmi2Slave):
         self.stop_duration = 1.0
         self.speed_control = "drift"
         self.trace_miss = False
+        # a plant built for a system (export-policy) carries that system's start values as defaults
+        defaults = os.path.join(self.resources, "start_values.json") if self.resources else None
+        if defaults and os.path.exists(defaults):
+            with open(defaults) as f:
+                for name, value in json.load(f).items():
+                    setattr(self, name, value)
         self._t0 = 0.0
         self._phase = "instantiated"        # -> "initialization" -> "stepping" -> "terminated"
         self._fixed: set[int] = set()
@@ -125,6 +133,10 @@ class PhevPowertrain(Fmi2Slave):
         self.register_variable(R("trace_miss_energy", causality=O, initial=Fmi2Initial.exact,
                                  description="wheel energy not delivered so far [J]",
                                  getter=lambda: float(st().trace_miss_J)))
+        vid = vehicle_id(self._params)
+        self.register_variable(Integer("vehicle_id", causality=O, variability=Fmi2Variability.constant, initial=Fmi2Initial.exact,
+                                       description="identity of the vehicle file (a policy FMU checks it)",
+                                       getter=lambda: vid))
         self._fixed = {vr for vr, v in self.vars.items() if v.variability == Fmi2Variability.fixed}
 
     def _get_fmu_state(self):

@@ -10,17 +10,21 @@ closed-loop replay (:mod:`phev_cosim.validation.replay`) follows the FMU's.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from ddp import Solution
 from ddp.interp import inner_weights, lookup
 
 from ..model.battery import pack_maps
 from ..model.powertrain import CASE_NAMES, OFF2ON, ON2ON
-from .forward import Prediction, trace_miss_totals
 from .problem import NO_SOLUTION, PHEVProblem, inner_numpy_level
+
+if TYPE_CHECKING:   # pandas only for the prediction: the policy FMU runs this module with NumPy alone
+    import pandas as pd
+
+    from .forward import Prediction
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,6 +150,9 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
     ``moved_steps``: steps at which the engine speed was moved to the nearest node with a
     feasible input (:meth:`InterpolatedPolicy.choose_with_fallback`).
     """
+    import pandas as pd
+
+    from .forward import Prediction, trace_miss_totals
     pol = InterpolatedPolicy(problem, sol)
     w = pol.start_omega(soc0) if omega0 is None else float(omega0)
     s, on = float(soc0), w > 0

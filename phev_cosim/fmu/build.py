@@ -44,7 +44,7 @@ def _copy_package(dst: Path) -> None:
     shutil.copytree(_package_dir(), dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
 
 
-def _fix_model_description(xml: bytes, guid: str) -> bytes:
+def _fix_model_description(xml: bytes, guid: str, edit=None) -> bytes:
     root = ET.fromstring(xml)
     root.set("guid", "{" + guid + "}")
     root.attrib.pop("generationDateAndTime", None)
@@ -70,6 +70,8 @@ def _fix_model_description(xml: bytes, guid: str) -> bytes:
         children = list(root)
         pos = next(i for i, c in enumerate(children) if c.tag in ("LogCategories", "DefaultExperiment", "ModelVariables"))
         root.insert(pos, ud)
+    if edit is not None:
+        edit(root)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -112,9 +114,17 @@ def bundle_tag(vehicle: str) -> str:
     return h.hexdigest()[:10]
 
 
-def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = None, params=None) -> Path:
+#: the parameters a build may give other defaults (``start_values``)
+START_PARAMETERS = ("soc0", "engine_on0", "omega_ce0", "h", "integrator", "start_duration", "stop_duration",
+                    "speed_control", "trace_miss")
+
+
+def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = None, params=None,
+              start_values: dict | None = None) -> Path:
     """Build the FMU at ``out`` (default ``build/PhevPowertrain.fmu``) for a vehicle file (or the
-    given ``params``). Built in a temporary folder and renamed into place when complete."""
+    given ``params``); ``start_values`` replace the defaults of parameters in
+    :data:`START_PARAMETERS` (a plant built for one system). Built in a temporary folder and
+    renamed into place when complete."""
     from pythonfmu.builder import FmuBuilder
 
     out = Path(out).resolve()
@@ -133,33 +143,47 @@ def build_fmu(out: str | Path = DEFAULT_OUT, params_file: str | Path | None = No
         script.write_text(_slave_source().read_text().replace("from phev_cosim.", f"from {pkg_name}."))
         (tmp / "vehicle.json").write_text(vehicle)
         project = [pkg, tmp / "vehicle.json"]
+        if start_values:
+            bad = sorted(set(start_values) - set(START_PARAMETERS))
+            if bad:
+                raise ValueError(f"build_fmu start_values: {', '.join(bad)} not among {', '.join(START_PARAMETERS)}")
+            (tmp / "start_values.json").write_text(json.dumps(start_values, sort_keys=True))
+            project.append(tmp / "start_values.json")
         built = FmuBuilder.build_FMU(script, dest=tmp / "built" / f"{MODEL_NAME}.fmu", project_files=project,
                                      canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-        # GUID from the content of every file but the model description (whose GUID it is)
-        h = hashlib.sha256()
-        with zipfile.ZipFile(built) as z:
-            names = sorted(n for n in z.namelist() if n != "modelDescription.xml")
-            files = {n: z.read(n) for n in z.namelist()}
-        for n in names:
-            h.update(n.encode())
-            h.update(files[n])
-        md = files["modelDescription.xml"]
-        md_no_date = re.sub(rb'generationDateAndTime="[^"]*"', b"", md)
-        md_no_date = re.sub(rb'guid="[^"]*"', b"", md_no_date)
-        h.update(md_no_date)
-        guid = str(uuid.UUID(h.hexdigest()[:32]))
-        files["modelDescription.xml"] = _fix_model_description(md, guid)
-        tmp_zip = out.with_name(f".{out.name}.{os.getpid()}.tmp")   # several processes may build at once
-        try:
-            with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
-                for n in sorted(files):
-                    info = zipfile.ZipInfo(n, date_time=(2020, 1, 1, 0, 0, 0))
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    info.external_attr = 0o644 << 16
-                    z.writestr(info, files[n])
-            with open(tmp_zip, "rb") as fh:
-                os.fsync(fh.fileno())
-            os.replace(tmp_zip, out)
-        finally:
-            tmp_zip.unlink(missing_ok=True)
+        finish_fmu(built, out)
+    return out
+
+
+def finish_fmu(built: Path, out: Path, edit_model_description=None) -> Path:
+    """Complete a pythonfmu build and write it to ``out`` through a temporary name: a GUID from a
+    hash of every file, units and no build date in modelDescription.xml (``edit_model_description``,
+    if given, then edits its XML root further)."""
+    # GUID from the content of every file but the model description (whose GUID it is)
+    h = hashlib.sha256()
+    with zipfile.ZipFile(built) as z:
+        names = sorted(n for n in z.namelist() if n != "modelDescription.xml")
+        files = {n: z.read(n) for n in z.namelist()}
+    for n in names:
+        h.update(n.encode())
+        h.update(files[n])
+    md = files["modelDescription.xml"]
+    md_no_date = re.sub(rb'generationDateAndTime="[^"]*"', b"", md)
+    md_no_date = re.sub(rb'guid="[^"]*"', b"", md_no_date)
+    h.update(md_no_date)
+    guid = str(uuid.UUID(h.hexdigest()[:32]))
+    files["modelDescription.xml"] = _fix_model_description(md, guid, edit_model_description)
+    tmp_zip = out.with_name(f".{out.name}.{os.getpid()}.tmp")   # several processes may build at once
+    try:
+        with zipfile.ZipFile(tmp_zip, "w", zipfile.ZIP_DEFLATED) as z:
+            for n in sorted(files):
+                info = zipfile.ZipInfo(n, date_time=(2020, 1, 1, 0, 0, 0))
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                z.writestr(info, files[n])
+        with open(tmp_zip, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp_zip, out)
+    finally:
+        tmp_zip.unlink(missing_ok=True)
     return out

@@ -26,8 +26,9 @@ from scipy.integrate import quad
 
 from ddp import Solution
 
+from ..dp.controller import Controller, input_command, state_nodes
 from ..dp.forward import forward_pass, no_path_reasons
-from ..dp.policy import InterpolatedPolicy, forward_interpolated
+from ..dp.policy import forward_interpolated
 from ..dp.problem import PHEVProblem
 from ..fmu.run import FmuRunner
 from ..fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR
@@ -104,22 +105,6 @@ class ReplayResult:
     summary: ReplaySummary
 
 
-def input_command(problem: PHEVProblem, i_w: int, u: int) -> tuple[bool, float, float]:
-    """Engine command, torque and engine-speed command for input ``u`` taken from engine-speed
-    node ``i_w`` (A.1; formulation §7).
-
-    Input 0 is "off"; from the off node input 1 is a start (no torque), from an on node input
-    ``u`` is "on at the input's torque", and with a steered engine speed "go to the input's next
-    node" (the speed command; 0 otherwise). Applied to an FMU whose engine is in the other state
-    (a fallback of last resort) the same rule gives the natural meaning (start, or idle at 0 N*m).
-    """
-    if u == 0:
-        return False, 0.0, 0.0
-    if i_w == 0:
-        return True, 0.0, 0.0
-    return True, float(problem.input_torque[i_w, u]), float(problem.steer_target(i_w, u))
-
-
 def fmu_switches(problem: PHEVProblem) -> dict:
     """The FMU parameters that make it treat a step as the problem's formulation does: the
     engine-speed command of a steered formulation, M/G2 saturation where trace miss is allowed.
@@ -130,26 +115,6 @@ def fmu_switches(problem: PHEVProblem) -> dict:
     if problem.trace_miss:
         out["trace_miss"] = True
     return out
-
-
-def _nearest_feasible(problem: PHEVProblem, feas: np.ndarray, on: bool, w: float, s: float) -> tuple[int, int, str] | None:
-    """Nearest feasible node in mesh steps, engine state kept if at all possible."""
-    n_s = len(problem.inner_grid)
-    f = feas.reshape(-1, n_s)
-    wv, sv = problem.outer_grid.values, problem.inner_grid.values
-    dw = problem.outer_grid.values[2] - problem.outer_grid.values[1]
-    dist_w = ((wv - w) / dw) ** 2
-    dist_s = ((sv - s) / problem.d_soc) ** 2
-    rows = np.arange(1, len(wv)) if on else np.array([0])
-    for cand, why in ((rows, "same engine state"), (np.arange(len(wv)), "no feasible node with the engine "
-                                                                            + ("on" if on else "off"))):
-        sub = f[cand]
-        if sub.any():
-            d = dist_w[cand][:, None] + dist_s[None, :]
-            d = np.where(sub, d, np.inf)
-            a, b = np.unravel_index(int(np.argmin(d)), d.shape)
-            return int(cand[a]), int(b), why
-    return None
 
 
 def prediction_of(problem: PHEVProblem, sol: Solution, soc0: float):
@@ -173,9 +138,9 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
     """
     if mode not in ("closed", "open"):
         raise ValueError(f"replay mode: expected 'closed' or 'open', got {mode!r}")
-    pol = InterpolatedPolicy(problem, sol) if problem.level_set else None
     ddp_df, ddp_sum = prediction if prediction is not None else prediction_of(problem, sol, soc0)
-    cyc, N, n_s = problem.cycle, sol.n_steps, sol.n2
+    ctl = Controller(problem, sol) if mode == "closed" else None
+    cyc, N = problem.cycle, sol.n_steps
     w0, s0 = ddp_sum.omega0, ddp_sum.soc0
     fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h, "integrator": integrator,
                **fmu_switches(problem)})
@@ -186,32 +151,18 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
     fallbacks = 0
     for k in range(N):
         w, s, on = out["omega_ce"], out["soc"], out["engine_state"] != 0
-        i_w = int(problem.outer_grid.snap(w)) if on else 0
-        if on and i_w == 0:
-            i_w = 1                               # a running engine never snaps to "off"
-        i_s = int(problem.inner_grid.snap(s))
+        i_w, i_s = state_nodes(problem, w, s, on)
         reason = ""
-        if mode == "open":
+        if ctl is None:
             i_w_cmd = int(problem.outer_grid.snap(ddp_df["omega_ce"].iloc[k]))
             u = int(ddp_df["input"].iloc[k])
-        elif pol is not None:
-            # interpolating DDP: one step re-chosen at the FMU's own state (phev_cosim.dp.policy)
-            c, reason = pol.choose_with_fallback(k, w, s, on)
-            i_w_cmd, u = c.node, c.u
-            fallbacks += bool(reason)
+            engine_cmd, T, w_cmd = input_command(problem, i_w_cmd, u)
         else:
-            feas = sol.feasible_at(k)
-            i_w_cmd, i_s_cmd = i_w, i_s
-            if not feas[i_w * n_s + i_s]:
-                found = _nearest_feasible(problem, feas, on, w, s)
-                if found is None:
-                    reason = "no feasible node at this step"
-                else:
-                    i_w_cmd, i_s_cmd, why = found
-                    reason = f"node ({i_w},{i_s}) infeasible; used ({i_w_cmd},{i_s_cmd}), {why}"
-                fallbacks += 1
-            u = int(sol.policy[k, i_w_cmd * n_s + i_s_cmd])
-        engine_cmd, T, w_cmd = input_command(problem, i_w_cmd, u)
+            # the policy's decision at the FMU's own state (phev_cosim.dp.controller)
+            c = ctl.decide(k, w, s, on)
+            i_w_cmd, u, reason = c.node, c.u, c.fallback
+            engine_cmd, T, w_cmd = c.engine_on, c.T_e, c.omega_cmd
+            fallbacks += bool(reason)
         rows.append({"t_s": k * problem.dt, "v_mps": cyc.speed[k], "soc": s, "omega_ce": w,
                      "engine_state": out["engine_state"], "node_w": i_w_cmd if steer else i_w, "node_s": i_s,
                      "input": u, "engine_cmd": engine_cmd, "T_e_cmd": T, "omega_ce_cmd": w_cmd, "fallback": reason,
