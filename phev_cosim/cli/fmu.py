@@ -76,6 +76,30 @@ def cmd_export_crosscheck(a) -> int:
     return 0
 
 
+def cmd_export_policy(a) -> int:
+    from ..model.cycles import load_cycle
+    from ..model.params import load_params
+    from ..validation.policy_export import export_policy
+    from ..validation.validate import ValidationConfig, problem_for, solve_cached
+    from . import options as opt
+    params = load_params(a.params)
+    load_cycle(a.cycle, unit=a.cycle_unit)
+    opt.check_soc0(a.soc0, params)
+    if len(a.variant) != 1:
+        raise InputError(f"--variant {','.join(a.variant)}: export-policy takes one variant")
+    if len(a.soc0) != 1:
+        raise InputError(f"--soc0 {','.join(f'{s:g}' for s in a.soc0)}: export-policy takes one initial SOC")
+    (v,) = opt.variants_of(a)
+    cfg = ValidationConfig(cycle=a.cycle, cycle_unit=a.cycle_unit, params=a.params, n_w=a.omega_points,
+                           n_T=a.torque_points, cache_dir=a.cache_dir)
+    prob = problem_for(cfg, v, a.soc_points, params)
+    sol, _ = solve_cached(prob, a.cache_dir)
+    files = export_policy(prob, sol, v, a.soc0[0], a.out, h=a.h)
+    for what, f in files.items():
+        print(f"wrote {f} ({f.stat().st_size / 2**20:.2f} MiB, {what})")
+    return 0
+
+
 def register(sub) -> None:
     from . import options as opt
     p = sub.add_parser("build-fmu", help="build the FMI 2.0 co-simulation FMU and validate it with FMPy")
@@ -99,6 +123,21 @@ def register(sub) -> None:
     p.add_argument("--out", default="build/crosscheck", help="output folder (default build/crosscheck; one "
                                                              "subfolder per SOC_0 when several are given)")
     p.set_defaults(func=cmd_export_crosscheck)
+
+    p = sub.add_parser("export-policy", help="write the DDP's policy as a controller FMU (PhevPolicy.fmu) and the "
+                                             "closed loop with the plant FMU as an SSP system (PhevSystem.ssp)")
+    opt.add_cycle(p)
+    opt.add_vehicle(p)
+    opt.add_mesh(p, many=False)
+    opt.add_variant(p, "recommended", many=False)
+    p.add_argument("--soc0", type=opt.soc_list, default=(0.8,),
+                   help="the plant's initial SOC in the system, within the vehicle's SOC limits (default 0.8)")
+    from ..fmu.simulator import DEFAULT_H
+    p.add_argument("--h", type=opt.positive_float("an internal step in seconds", 1.0), default=DEFAULT_H,
+                   help=f"the plant FMU's internal step in the system, s (default {DEFAULT_H:g})")
+    p.add_argument("--cache-dir", default="build/cache", help="DDP solution cache (default build/cache)")
+    p.add_argument("--out", default="build/policy", help="output folder (default build/policy)")
+    p.set_defaults(func=cmd_export_policy)
 
     p = sub.add_parser("fmu-convergence", help="run the FMU on a cycle with an engine schedule at several internal "
                                                "steps h and tabulate the results")

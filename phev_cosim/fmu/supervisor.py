@@ -34,6 +34,9 @@ OMEGA_TOL = 1e-6        # rad/s
 DISTANCE_TOL = 1e-6     # m
 
 
+_OFF = Command(u=0, node=0, engine_on=False, T_e=0.0, omega_cmd=0.0)
+
+
 class Refused(ValueError):
     """A step the policy cannot serve; the message says why."""
 
@@ -67,7 +70,8 @@ class Supervisor:
         self.k = 0
         self.t0 = 0.0
         self._sim: PowertrainSimulator | None = None
-        self._served: Command | None = None
+        self._served: Command | None = None      # the command read at this point, if any
+        self._last = _OFF                         # the command of the last step taken
         self._cache: dict = {}
 
     # -- setting up -----------------------------------------------------------------------
@@ -78,7 +82,7 @@ class Supervisor:
                                   speed_control=self.switches.get("speed_control", "drift"),
                                   trace_miss=bool(self.switches.get("trace_miss", False)))
         sim.reset(soc0, engine_on0, omega_ce0, t0)
-        self._sim, self.t0, self.k, self._served, self._cache = sim, float(t0), 0, None, {}
+        self._sim, self.t0, self.k, self._served, self._last, self._cache = sim, float(t0), 0, None, _OFF, {}
 
     @property
     def n_steps(self) -> int:
@@ -114,7 +118,7 @@ class Supervisor:
         """The command of step ``k``: decided at ``plant`` (inputs set since the last step) or
         at the copy's state (None). At the cycle's end, the last step's command is held."""
         if self.k >= self.n_steps:
-            return self._served or Command(u=0, node=0, engine_on=False, T_e=0.0, omega_cmd=0.0)
+            return self._last
         c = self._decide(plant if plant is not None else self.copy_state())
         self._served = c
         return c
@@ -153,7 +157,7 @@ class Supervisor:
         v, a = self.cycle_now()
         self._sim.do_step(self.dt, v, a, c.engine_on, c.T_e, self.omega_cmd_out(c))
         self.k += 1
-        self._served = None
+        self._served, self._last = None, c
         return c
 
     def _check_state(self, t: float, plant: PlantState, copy: PlantState) -> None:
