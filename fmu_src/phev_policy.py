@@ -1,4 +1,4 @@
-"""FMI 2.0 co-simulation slave: the DDP's policy as a controller, a thin shell over ``phev_cosim.fmu.supervisor``.
+"""FMI 2.0 co-simulation slave: the DDP's policy as a controller, a thin shell over ``phev_cosim.control.supervisor``.
 
 Built by ``python -m phev_cosim export-policy``, which bundles the ``phev_cosim`` and ``ddp``
 packages, the vehicle file and the solved policy (``policy.zip``) into the FMU's resources; the
@@ -16,11 +16,11 @@ import os
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from phev_cosim.control.policy_data import read_policy_data
+from phev_cosim.control.supervisor import PlantState, Refused, Supervisor
 from phev_cosim.dp.controller import Controller
 from phev_cosim.fmu.identity import vehicle_id
-from phev_cosim.fmu.policy_data import read_policy_data
 from phev_cosim.fmu.simulator import StepError
-from phev_cosim.fmu.supervisor import PlantState, Refused, Supervisor
 from phev_cosim.model.params import load_params
 
 _NEUTRAL = {Real: float("nan"), Integer: 0, Boolean: False, String: ""}

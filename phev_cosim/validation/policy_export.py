@@ -9,12 +9,12 @@ from pathlib import Path
 
 from ddp import Solution
 
+from ..control.policy_fmu import build_policy_fmu
+from ..control.system import ssp_archive
 from ..dp.problem import PHEVProblem
 from ..dp.variants import Variant
 from ..fmu.build import build_fmu
-from ..fmu.policy_fmu import build_policy_fmu
 from ..fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR
-from ..fmu.system import ssp_archive
 from .cache import atomic_write_bytes
 from .replay import fmu_switches, prediction_of
 

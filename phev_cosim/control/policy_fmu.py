@@ -3,7 +3,7 @@
 The FMU carries the ``phev_cosim`` and ``ddp`` packages under names unique to the build (the
 absolute ``ddp`` imports rewritten to match; pythonfmu imports by name once per process, so two
 policies of other code, vehicles or solutions must not share modules), the vehicle file and the
-policy data (:mod:`phev_cosim.fmu.policy_data`). modelDescription.xml declares what each output
+policy data (:mod:`phev_cosim.control.policy_data`). modelDescription.xml declares what each output
 depends on: the commands on the plant's state inputs (direct feedthrough: a master that honours
 it delivers them without delay), the drive cycle on nothing.
 """
@@ -20,8 +20,8 @@ from ddp import Solution
 
 from ..dp.problem import PHEVProblem
 from ..dp.variants import Variant
-from .build import finish_fmu, vehicle_text
-from .identity import vehicle_id
+from ..fmu.build import finish_fmu, vehicle_text
+from ..fmu.identity import vehicle_id
 from .policy_data import write_policy_data
 
 MODEL_NAME = "PhevPolicy"

@@ -25,7 +25,7 @@ import math
 from dataclasses import dataclass
 
 from ..dp.controller import Command, Controller
-from .simulator import MODE_NAMES, PowertrainSimulator
+from ..fmu.simulator import MODE_NAMES, PowertrainSimulator
 
 #: how far the plant's reported state may be from the copy's before a step is refused; the
 #: same code on the same inputs agrees to the bit, so these only absorb another machine's rounding
