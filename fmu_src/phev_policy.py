@@ -18,12 +18,13 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from phev_cosim.control.policy_data import read_policy_data
 from phev_cosim.control.supervisor import PlantState, Refused, Supervisor
-from phev_cosim.dp.controller import Controller
+from phev_cosim.dp.controller import Command, Controller
 from phev_cosim.fmu.identity import vehicle_id
 from phev_cosim.fmu.simulator import StepError
 from phev_cosim.model.params import load_params
 
 _NEUTRAL = {Real: float("nan"), Integer: 0, Boolean: False, String: ""}
+_NO_COMMAND = Command(u=0, node=0, engine_on=False, T_e=float("nan"), omega_cmd=float("nan"), fallback="refused")
 #: the inputs that carry the plant's state (setting one marks the inputs as delivered)
 _STATE_INPUTS = ("soc", "omega_ce", "engine_state", "distance", "plant_vehicle_id")
 
@@ -103,7 +104,13 @@ class PhevPolicy(Fmi2Slave):
         return PlantState(float(self.soc), float(self.omega_ce), int(self.engine_state), float(self.distance))
 
     def _command(self):
-        delivered = self._fresh and int(self.plant_vehicle_id) == self._sup.vehicle_id
+        pid = int(self.plant_vehicle_id)
+        if self._fresh and pid not in (0, self._sup.vehicle_id):
+            # a plant of another vehicle: no command for it (a NaN torque, which the plant refuses)
+            self._refuse(f"plant_vehicle_id is {pid}, but this policy was solved for the vehicle "
+                         f"{self._sup.vehicle_id}: no command served (T_e_cmd and omega_ce_cmd are NaN)")
+            return _NO_COMMAND
+        delivered = self._fresh and pid == self._sup.vehicle_id
         return self._sup.command(self._plant() if delivered else None)
 
     def _refuse(self, what: str) -> None:
@@ -173,6 +180,7 @@ class PhevPolicy(Fmi2Slave):
 
     def enter_initialization_mode(self):
         self._phase = "initialization"
+        self._fresh = False          # inputs of an earlier run (before a reset) are not the plant's now
 
     def exit_initialization_mode(self):
         try:

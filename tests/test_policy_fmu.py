@@ -272,6 +272,8 @@ def test_another_vehicle_is_refused(systems, tmp_path, params):
     for master in ("gauss-seidel", "jacobi"):
         _, refused, pol = run_loop(files["system"], tmp_path / master, master, 10, plant_fmu=heavy)
         assert refused == 0 and "plant_vehicle_id" in pol.errors()[-1] and "another vehicle" in pol.errors()[-1]
+        # a master that reads the commands after delivering the plant's state gets none it could apply
+        assert any("no command served" in m for m in pol.errors()) == (master == "gauss-seidel")
 
 
 def test_another_cycle_is_refused(systems, tmp_path):
