@@ -389,3 +389,22 @@ def test_cli_export_policy(tmp_path, capsys):
     assert main(base[:-2] + ["--soc0", "0.5,0.6", "--out", str(tmp_path / "x")]) == 2
     assert "export-policy takes one initial SOC" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_policy_fmu_bundles_the_replays_decision(systems):
+    """The FMU's decision is the package's own module (imports renamed for the build), and its
+    slave decides with it: the same code as the replay, not a copy of it."""
+    import re
+
+    import phev_cosim.dp.controller as controller
+    files, _ = systems["recommended", 0.4]
+    with zipfile.ZipFile(files["policy"]) as z:
+        names = z.namelist()
+        bundled = [n for n in names if re.fullmatch(r"resources/phev_cosim_[0-9a-f]{10}/dp/controller\.py", n)]
+        assert len(bundled) == 1
+        tag = bundled[0].split("/")[1][len("phev_cosim_"):]
+        text = z.read(bundled[0]).decode()
+        slave = z.read(f"resources/phev_policy_{tag}.py").decode()
+    assert f"resources/ddp_{tag}/interp.py" in names
+    assert text.replace(f"ddp_{tag}", "ddp") == Path(controller.__file__).read_text()
+    assert f"from phev_cosim_{tag}.dp.controller import" in slave and "Controller(problem, sol)" in slave
