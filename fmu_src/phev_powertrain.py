@@ -143,12 +143,12 @@ class PhevPowertrain(Fmi2Slave):
         self.register_variable(R("trace_miss_energy", causality=O, initial=Fmi2Initial.exact,
                                  description="wheel energy not delivered so far [J]",
                                  getter=lambda: float(st().trace_miss_J)))
-        self.register_variable(R("grade", causality=C,
-                                 description="road angle over the step, > 0 uphill (default 0: flat) [rad]"))
         vid = vehicle_id(self._params)
         self.register_variable(Integer("vehicle_id", causality=O, variability=Fmi2Variability.constant, initial=Fmi2Initial.exact,
                                        description="identity of the vehicle file (a policy FMU checks it)",
                                        getter=lambda: vid))
+        self.register_variable(R("grade", causality=C,
+                                 description="road angle over the step, > 0 uphill (default 0: flat) [rad]"))
         self._fixed = {vr for vr, v in self.vars.items() if v.variability == Fmi2Variability.fixed}
 
     # -- saved states: checked in full before anything changes --------------------------------
