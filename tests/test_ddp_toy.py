@@ -134,6 +134,8 @@ def test_check_problem_names_the_fault():
 
 def test_phev_problem_meets_the_contract(params, udds):
     from phev_cosim import MeshSpec, PHEVProblem
+    from phev_cosim.dp.variants import THESIS
     for interp in ("nearest", "soc", "soc+omega"):
-        check_problem(PHEVProblem(params, udds.window(0, 200), MeshSpec(n_s=41, n_T=5), interpolation=interp),
+        check_problem(PHEVProblem(params, udds.window(0, 200), MeshSpec(n_s=41, n_T=5),
+                                  THESIS.with_switches(interpolation=interp)),
                       steps=(0, 30, 198))

@@ -15,8 +15,9 @@ from phev_cosim.model.battery import battery_state
 from phev_cosim.model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, ddp_mechanical_step
 
 INF = np.inf
-OPTS = THESIS.with_switches(lookup="linear", forced_start_soc_drop=False, standstill_ke_rule=False,
-                           mid_step_speed=True).options()
+LINEAR = THESIS.with_switches(lookup="linear", forced_start_soc_drop=False, standstill_ke_rule=False,
+                             mid_step_speed=True)
+OPTS = LINEAR.options()
 
 
 def test_lin_never_blends_a_hard_infeasible_neighbour():
@@ -46,7 +47,7 @@ def test_weights_numba_equals_numpy():
 
 @pytest.mark.parametrize("interp", ["soc", "soc+omega"])
 def test_level_set_engines_agree(params, udds, interp):
-    prob = PHEVProblem(params, udds.window(180, 330), MeshSpec(n_s=81, n_T=12), OPTS, interpolation=interp)
+    prob = PHEVProblem(params, udds.window(180, 330), MeshSpec(n_s=81, n_T=12), LINEAR.with_switches(interpolation=interp))
     a = solve(prob, engine="numpy", store_all_c2g=True)
     b = solve(prob, engine="numba", store_all_c2g=True)
     # the numba kernel prunes and reorders inputs; the result must still be bit-identical
@@ -111,7 +112,7 @@ def brute_force(prob):
 def tiny_linear(params, udds):
     # the first launch of UDDS (a start from rest is possible), 6 steps
     return LinearTerminal(params, udds.window(15, 22), MeshSpec(n_w=10, n_s=25, n_T=3, buffer_w=1, buffer_s=2),
-                          OPTS, interpolation="soc")
+                          LINEAR.with_switches(interpolation="soc"))
 
 
 def test_level_set_against_brute_force(tiny_linear):
@@ -133,7 +134,7 @@ def test_level_set_against_brute_force(tiny_linear):
     both = feas_bf & (L <= 0)
     assert np.max(np.abs(J[both] - J_bf[both])) < 1e-4
     # and nearest-node snapping, the thesis's rule, is visibly further off on the same problem
-    near = LinearTerminal(tiny_linear.params, tiny_linear.cycle, tiny_linear.mesh, OPTS)
+    near = LinearTerminal(tiny_linear.params, tiny_linear.cycle, tiny_linear.mesh, LINEAR)
     Jn = solve(near, engine="numba").c2g0
     ok = both & (Jn < 1000)
     assert np.max(np.abs(Jn[ok] - J_bf[ok])) > 10 * np.max(np.abs(J[ok] - J_bf[ok]))

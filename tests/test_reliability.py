@@ -26,8 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def small(tmp_path_factory):
     """A small level-set problem and its clean solution (the reference every fault is held to)."""
     p = load_params()
-    prob = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=61, n_T=10), RECOMMENDED.options(),
-                       interpolation=RECOMMENDED.interpolation)
+    prob = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=61, n_T=10), RECOMMENDED)
     sol, _ = solve_cached(prob, tmp_path_factory.mktemp("clean"), log=lambda m: None)
     return p, prob, sol
 
@@ -122,8 +121,7 @@ TWO_SOLVERS = textwrap.dedent('''
     from phev_cosim.dp.variants import RECOMMENDED
     from phev_cosim.validation.validate import fmu_for, solve_cached
     p = load_params()
-    prob = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=61, n_T=10), RECOMMENDED.options(),
-                       interpolation=RECOMMENDED.interpolation)
+    prob = PHEVProblem(p, load_cycle("udds").window(0, 200), MeshSpec(n_s=61, n_T=10), RECOMMENDED)
     sol, cached = solve_cached(prob, sys.argv[1], log=lambda m: print("warning", m))
     fmu = fmu_for(p, sys.argv[1], log=lambda m: print("warning", m))
     print("done", float(sol.c2g0.sum()), fmu.name)

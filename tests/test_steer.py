@@ -10,7 +10,7 @@ import pytest
 from ddp import solve
 from phev_cosim import load_cycle
 from phev_cosim.dp.problem import MeshSpec
-from phev_cosim.dp.variants import STEER, variant
+from phev_cosim.dp.variants import RECOMMENDED, STEER, VARIANTS, variant
 from phev_cosim.model.powertrain import (
     OFF2OFF,
     OFF2ON,
@@ -125,3 +125,29 @@ def test_recommended_is_the_steered_variant():
     rec = variant("recommended")
     assert rec.speed_steps > 0 and rec.trace_miss and rec.interpolation == "soc"
     assert variant("thesis").speed_steps == 0 and not variant("thesis").trace_miss
+
+
+def test_the_variant_alone_sets_the_formulation(params, udds):
+    """Each variant's switches reach the DDP problem, its model options and the FMU's parameters
+    unchanged, and from one place: nothing downstream overrides them."""
+    from phev_cosim.dp.problem import PHEVProblem
+    from phev_cosim.fmu.simulator import PowertrainSimulator, fmu_options
+    from phev_cosim.validation.replay import fmu_switches
+    for v in VARIANTS.values():
+        o = v.options()
+        assert (o.lookup, o.forced_start_soc_drop, o.standstill_ke_rule, o.mid_step_speed, o.trace_miss) == \
+            (v.lookup, v.forced_start_soc_drop, v.standstill_ke_rule, v.mid_step_speed, v.trace_miss)
+        assert o.steer == (v.speed_steps > 0)
+        prob = PHEVProblem(params, udds.window(0, 5), MeshSpec(n_s=41, n_T=3), v)
+        assert prob.options == o and prob.variant is v
+        assert (prob.interpolation, prob.speed_steps, prob.trace_miss) == (v.interpolation, v.speed_steps, v.trace_miss)
+        fo = fmu_options(**fmu_switches(v))
+        assert (fo.steer, fo.trace_miss) == (o.steer, o.trace_miss)
+        sim = PowertrainSimulator(params, **fmu_switches(v))
+        assert sim.options == fo
+    # the recommended DDP's options are the steered ones with trace miss (they once were not)
+    assert RECOMMENDED.options().steer and RECOMMENDED.options().trace_miss
+    with pytest.raises(TypeError, match="Variant"):
+        PHEVProblem(params, udds.window(0, 5), MeshSpec(n_s=41, n_T=3), RECOMMENDED.options())
+    with pytest.raises(ValueError, match="contradict"):
+        PowertrainSimulator(params, options=ModelOptions.fmu(), speed_control="command")

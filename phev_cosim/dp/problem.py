@@ -8,7 +8,7 @@ SOC node (:func:`inner_numpy` and its numba twin in :mod:`phev_cosim.dp.pack_ker
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -21,7 +21,8 @@ from ..model.battery import pack_current, pack_maps
 from ..model.cycles import DriveCycle
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
-from .variants import INTERPOLATIONS, THESIS
+from .variants import THESIS, Variant
+from .variants import variant as as_variant
 
 LBFT = 1.356            # N*m per lb-ft (A.2)
 INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
@@ -153,33 +154,35 @@ class PHEVProblem:
     params : the vehicle
     cycle : the speed trace (its ``dt`` is the DDP step)
     mesh : mesh sizes (default: Table 4.5 with 1621 SOC points)
-    options : model switches (default: the thesis variant's, :data:`variants.THESIS`)
-    interpolation : how the cost-to-go is read at a next state (formulation §7): ``"nearest"`` (the
-        thesis, A.9), ``"soc"`` (feasibility-safe linear in SOC, nearest in engine speed) or
-        ``"soc+omega"`` (linear in both; between running-engine nodes only, "off" stays a node)
+    variant : the formulation (a :class:`~phev_cosim.dp.variants.Variant` or its name; default the
+        thesis's DDP): it alone sets the model switches (:meth:`Variant.options`), how the
+        cost-to-go is read at a next state (``interpolation``: ``"nearest"`` node, the thesis, A.9;
+        ``"soc"`` feasibility-safe linear in SOC; ``"soc+omega"`` linear in both, between
+        running-engine nodes only), the steered engine speed (``speed_steps``) and trace miss.
+        Derived variants: ``THESIS.with_switches(lookup="linear")``.
     """
 
     infeasible_cost = INFEASIBLE_COST
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
-                 options: ModelOptions | None = None, interpolation: str = "nearest",
-                 speed_steps: int = 0, trace_miss: bool = False):
-        if interpolation not in INTERPOLATIONS:
-            raise ValueError(f"interpolation: expected one of {INTERPOLATIONS}, got {interpolation!r}")
+                 variant: Variant | str = THESIS):
+        if isinstance(variant, ModelOptions):
+            raise TypeError("PHEVProblem: the fourth argument is the formulation, a Variant (e.g. "
+                            "THESIS.with_switches(lookup='linear')), not ModelOptions: a variant's model "
+                            "options are derived from it (Variant.options())")
+        variant = as_variant(variant)
+        speed_steps = variant.speed_steps
         if not (isinstance(speed_steps, (int, np.integer)) and 0 <= speed_steps <= mesh.n_w - 2):
             raise InputError(f"speed_steps {speed_steps!r}: expected 0 (the thesis's ON2ON) to {mesh.n_w - 2} "
                              f"engine-speed nodes per step")
-        if speed_steps and interpolation == "soc+omega":
+        if speed_steps and variant.interpolation == "soc+omega":
             raise InputError("interpolation 'soc+omega' with a steered engine speed: a steered step lands on an "
                              "engine-speed node, so there is nothing to interpolate in engine speed; use 'soc'")
-        self.interpolation = interpolation
+        self.variant = variant
         self.params = params
         self.cycle = cycle
         self.mesh = mesh
-        self.speed_steps = int(speed_steps)
-        self.trace_miss = bool(trace_miss)
-        opts = THESIS.options() if options is None else options
-        self.options = replace(opts, steer=self.speed_steps > 0, trace_miss=self.trace_miss)
+        self.options = variant.options()
         self.outer_grid = omega_mesh(params, mesh)
         self.inner_grid = soc_mesh(params, mesh)
         self.trq_vec = torque_mesh(mesh)
@@ -196,6 +199,21 @@ class PHEVProblem:
         self._omega = np.broadcast_to(self.outer_grid.values[:, None], self.input_case.shape)
         self._accel = cycle.accel
         self._chunk = None
+
+    @property
+    def interpolation(self) -> str:
+        """How the cost-to-go is read at a next state (the variant's)."""
+        return self.variant.interpolation
+
+    @property
+    def speed_steps(self) -> int:
+        """0: the thesis's drifting engine speed; ``D > 0``: steered by up to D nodes (the variant's)."""
+        return int(self.variant.speed_steps)
+
+    @property
+    def trace_miss(self) -> bool:
+        """Trace miss allowed where the powertrain cannot deliver (the variant's)."""
+        return bool(self.variant.trace_miss)
 
     def step_cost(self, fuel_g, miss_J):
         """A step's cost (gal): its fuel, plus the trace-miss charge on wheel energy not delivered."""

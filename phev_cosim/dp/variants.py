@@ -16,11 +16,17 @@ from ..model.maps import LOOKUPS
 from ..model.powertrain import ModelOptions
 
 INTERPOLATIONS = ("nearest", "soc", "soc+omega")
+#: the :class:`ModelOptions` fields a variant sets by name (a switch added to both is carried over)
+_MODEL_FIELDS = frozenset(f.name for f in fields(ModelOptions))
 
 
 @dataclass(frozen=True)
 class Variant:
-    """A named set of DDP switches. The field defaults are the thesis's DDP.
+    """A named set of DDP switches: the formulation. The field defaults are the thesis's DDP.
+
+    A variant is the only input that sets the switches of a DDP problem (:meth:`problem`,
+    :meth:`options`) and, through ``validation.replay.fmu_switches``, the FMU's formulation
+    parameters; nothing overrides them afterwards.
 
     Parameters
     ----------
@@ -56,18 +62,17 @@ class Variant:
             raise ValueError(f"variant {self.name}: interpolation expected one of {INTERPOLATIONS}, "
                              f"got {self.interpolation!r}")
 
-    def options(self, **model_kw) -> ModelOptions:
-        """The model switches of this variant (extra :class:`ModelOptions` fields on top)."""
-        return ModelOptions(lookup=self.lookup, forced_start_soc_drop=self.forced_start_soc_drop,
-                            standstill_ke_rule=self.standstill_ke_rule, mid_step_speed=self.mid_step_speed,
-                            **model_kw)
+    def options(self) -> ModelOptions:
+        """The model switches of this variant: every field the two share, plus ``steer`` (a
+        steered engine speed, ``speed_steps > 0``); the rest of :class:`ModelOptions` keeps its
+        defaults. The only way a DDP problem gets its model switches."""
+        shared = {f.name: getattr(self, f.name) for f in fields(self) if f.name in _MODEL_FIELDS}
+        return ModelOptions(**shared, steer=self.speed_steps > 0)
 
-    def problem(self, params, cycle, mesh=None, **model_kw):
+    def problem(self, params, cycle, mesh=None):
         """The :class:`~phev_cosim.dp.problem.PHEVProblem` of this variant on ``cycle``."""
         from .problem import MeshSpec, PHEVProblem
-        return PHEVProblem(params, cycle, MeshSpec() if mesh is None else mesh, self.options(**model_kw),
-                           interpolation=self.interpolation, speed_steps=self.speed_steps,
-                           trace_miss=self.trace_miss)
+        return PHEVProblem(params, cycle, MeshSpec() if mesh is None else mesh, self)
 
     def switches(self) -> dict:
         """The switch values, without name and description."""

@@ -40,7 +40,7 @@ def open_loop_inputs(problem: PHEVProblem, sol: Solution, soc0: float) -> tuple[
                           "T_e_cmd": [c[1] for c in cmds]})
     if problem.speed_steps:
         steps["omega_ce_cmd"] = [c[2] for c in cmds]
-    start = {"soc0": s.soc0, "engine_on0": s.omega0 > 0, "omega_ce0": s.omega0, **fmu_switches(problem)}
+    start = {"soc0": s.soc0, "engine_on0": s.omega0 > 0, "omega_ce0": s.omega0, **fmu_switches(problem.variant)}
     return steps, start
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -62,6 +62,13 @@ DEFAULT_H = 0.1
 SPEED_CONTROLS = ("drift", "command")
 
 
+def fmu_options(speed_control: str = "drift", trace_miss: bool = False) -> ModelOptions:
+    """The model switches of the FMU from its two formulation parameters: the FMU's model
+    (:meth:`ModelOptions.fmu`) with a commanded engine speed (``speed_control = "command"``) and
+    M/G2 saturation with trace miss (``trace_miss``). The one map from those parameters."""
+    return ModelOptions.fmu(steer=speed_control == "command", trace_miss=bool(trace_miss))
+
+
 class StepError(ValueError):
     """A communication step cannot be taken (bad input); the message says why."""
 
@@ -75,7 +82,9 @@ class PowertrainSimulator:
     h : internal step (s), at most this long (segments end at communication points and at the
         end of an engine start or stop)
     start_duration, stop_duration : how long an engine start and a stop take (s)
-    options : model switches (default :meth:`ModelOptions.fmu`)
+    options : model switches (default: :func:`fmu_options` of ``speed_control`` and
+        ``trace_miss``); given, they are the whole formulation and ``speed_control`` and
+        ``trace_miss`` follow from them (``steer``, ``trace_miss``)
     log : called with (message) for every new violation
     integrator : ``"heun"`` (explicit trapezoid, second order; the default) or ``"euler"``
         (first order; the FMU's integrator before, kept for comparison): docs/fmu.md tabulates
@@ -90,17 +99,31 @@ class PowertrainSimulator:
 
     def __init__(self, params: Params, h: float = DEFAULT_H, start_duration: float = 1.0, stop_duration: float = 1.0,
                  options: ModelOptions | None = None, log: Callable[[str], None] | None = None,
-                 integrator: str = DEFAULT_INTEGRATOR, speed_control: str = "drift", trace_miss: bool = False):
+                 integrator: str = DEFAULT_INTEGRATOR, speed_control: str | None = None,
+                 trace_miss: bool | None = None):
         self.params = params
         self.h, self.t_start, self.t_stop = h, start_duration, stop_duration
         self.integrator = integrator
-        self.speed_control, self.trace_miss = speed_control, bool(trace_miss)
-        base = ModelOptions.fmu() if options is None else options
-        self.options = replace(base, steer=speed_control == "command", trace_miss=self.trace_miss)
+        if options is None:
+            speed_control = "drift" if speed_control is None else speed_control
+            options = fmu_options(speed_control, bool(trace_miss))
+        else:
+            implied = "command" if options.steer else "drift"
+            if speed_control not in (None, implied) or trace_miss not in (None, options.trace_miss):
+                raise ValueError(f"PowertrainSimulator: speed_control={speed_control!r}, trace_miss={trace_miss!r} "
+                                 f"contradict options (steer={options.steer}, trace_miss={options.trace_miss}); "
+                                 f"give one of the two")
+            speed_control = implied
+        self.speed_control, self.options = speed_control, options
         self._wdot_cmd = 0.0
         self.log = log or (lambda msg: None)
         self.state = SimState()
         self.outputs: dict[str, float] = {}
+
+    @property
+    def trace_miss(self) -> bool:
+        """M/G2 saturates at its drive limits and the shortfall is a trace miss (the options')."""
+        return self.options.trace_miss
 
     def reset(self, soc0: float = 0.8, engine_on: bool = False, omega0: float = 0.0, t0: float = 0.0) -> None:
         for name, val, lo, hi in (("h", self.h, 1e-6, 10.0), ("start_duration", self.t_start, 1e-3, 100.0),
@@ -135,8 +158,10 @@ class PowertrainSimulator:
     def load_dict(self, d: dict) -> None:
         self.h, self.t_start, self.t_stop = d["h"], d["start_duration"], d["stop_duration"]
         self.integrator = d["integrator"]
-        self.speed_control, self.trace_miss = d.get("speed_control", "drift"), bool(d.get("trace_miss", False))
-        self.options = replace(self.options, steer=self.speed_control == "command", trace_miss=self.trace_miss)
+        control, miss = d.get("speed_control", "drift"), bool(d.get("trace_miss", False))
+        if (control, miss) != (self.speed_control, self.trace_miss):    # a state saved by another set-up
+            self.options = fmu_options(control, miss)
+        self.speed_control = control
         st = dict(d["state"])
         self.state = SimState(**{**st, "violation_time": dict(st["violation_time"]),
                                  "violated_now": dict(st["violated_now"])})

@@ -41,6 +41,16 @@ DDP_CONSTRAINTS = tuple(c for c in CONSTRAINTS if c not in ("fold", "map_range")
 class ModelOptions:
     """Switches that separate the thesis's DDP model from the continuous-time FMU model.
 
+    Three sets are in use, each built in one place:
+
+    - the DDP's: ``Variant.options()`` (:mod:`phev_cosim.dp.variants`), e.g. ``THESIS.options()``
+      for the thesis's DDP (nearest look-ups and both DDP-only artefacts); a DDP problem takes
+      its variant, never these options directly;
+    - the FMU's: :meth:`fmu` (linear look-ups, no artefacts, M/G2 saturation in every mode), with
+      ``steer`` and ``trace_miss`` from the FMU's parameters (``fmu.simulator.fmu_options``);
+    - ``ModelOptions()``: the bare equations (nearest look-ups, no artefacts, nothing steered),
+      for tests and studies of one equation; neither the DDP's nor the FMU's model.
+
     Parameters
     ----------
     lookup : {"nearest", "matlab_star", "linear"}

@@ -29,6 +29,7 @@ from ddp import Solution
 from ..dp.forward import forward_pass, no_path_reasons
 from ..dp.policy import InterpolatedPolicy, forward_interpolated
 from ..dp.problem import PHEVProblem
+from ..dp.variants import Variant
 from ..fmu.run import FmuRunner
 from ..fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR
 
@@ -120,14 +121,15 @@ def input_command(problem: PHEVProblem, i_w: int, u: int) -> tuple[bool, float, 
     return True, float(problem.input_torque[i_w, u]), float(problem.steer_target(i_w, u))
 
 
-def fmu_switches(problem: PHEVProblem) -> dict:
-    """The FMU parameters that make it treat a step as the problem's formulation does: the
+def fmu_switches(formulation: Variant) -> dict:
+    """The FMU parameters that make it treat a step as the formulation (a DDP variant) does: the
     engine-speed command of a steered formulation, M/G2 saturation where trace miss is allowed.
-    Empty for the thesis's formulation (the FMU's defaults)."""
+    Empty for the thesis's formulation (the FMU's defaults). The one map from a variant to the
+    FMU's parameters (the FMU maps them onto its model switches with ``fmu.simulator.fmu_options``)."""
     out = {}
-    if problem.speed_steps:
+    if formulation.speed_steps:
         out["speed_control"] = "command"
-    if problem.trace_miss:
+    if formulation.trace_miss:
         out["trace_miss"] = True
     return out
 
@@ -178,7 +180,7 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
     cyc, N, n_s = problem.cycle, sol.n_steps, sol.n2
     w0, s0 = ddp_sum.omega0, ddp_sum.soc0
     fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h, "integrator": integrator,
-               **fmu_switches(problem)})
+               **fmu_switches(problem.variant)})
     steer = bool(problem.speed_steps)
     dt = problem.dt / comm_per_step
     rows = []
