@@ -21,14 +21,13 @@ from ..model.battery import pack_current, pack_maps
 from ..model.cycles import DriveCycle
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
+from ..sources import solution_source_hash
 from .variants import THESIS, Variant
 from .variants import variant as as_variant
 
 LBFT = 1.356            # N*m per lb-ft (A.2)
 INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
-CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
-LEVEL_SET_VERSION = 3        # the same for the interpolating DDP only
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
 #: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
 #: 3700 times the fuel that a kJ at the wheels could save, so that the DDP first misses as little
@@ -381,14 +380,15 @@ class PHEVProblem:
         meta = {
             "params_sha256": self.params.sha256, "cycle": self.cycle.name, "cycle_sha": speed_hash,
             "dt": self.dt, "mesh": [self.mesh.n_w, self.mesh.n_s, self.mesh.n_T],
-            "options": repr(self.options), "code_version": CODE_VERSION,
+            "options": repr(self.options),
+            # the code the numbers depend on, by content (model, dp, ddp): a fix there is a new key
+            "source_sha": solution_source_hash(),
         }
-        if self.speed_steps:        # absent for the thesis's formulation, so its cache keys stay
+        if self.speed_steps:        # absent for the thesis's formulation
             meta["speed_steps"] = self.speed_steps
         if self.trace_miss:
             meta["trace_miss"] = True
-        if self.level_set:          # absent for "nearest", so the thesis's cache keys stay
+        if self.level_set:          # absent for "nearest"
             meta["interpolation"] = self.interpolation
-            meta["level_set_version"] = LEVEL_SET_VERSION
         return meta
 

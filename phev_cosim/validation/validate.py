@@ -23,6 +23,7 @@ import pandas as pd
 from ..dp.variants import RECOMMENDED, THESIS, Variant
 from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
+from ..sources import replay_source_hash
 from .cache import atomic_write_text, read_json_or_none
 
 #: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
@@ -31,8 +32,6 @@ H_CONVERGENCE_SOC = 0.002
 H_CONVERGENCE_FUEL = 0.01
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
-#: bump when a replay's numbers may change without the FMU or the solution changing
-REPLAY_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -91,7 +90,8 @@ def problem_for(cfg: ValidationConfig, variant: Variant, n_s: int, params=None):
 
 
 def cache_key(problem) -> str:
-    """Parameters, cycle, mesh, model options and code version: what the DDP's answer depends on."""
+    """Parameters, cycle, mesh, formulation and the hash of the code (model, dp, ddp): what the
+    DDP's answer depends on (:meth:`PHEVProblem.metadata`)."""
     return hashlib.sha256(json.dumps(problem.metadata(), sort_keys=True).encode()).hexdigest()[:20]
 
 
@@ -124,9 +124,13 @@ def fmu_for(params, cache_dir: str | Path, log=print) -> Path:
     return cached_fmu(params, cache_dir, log=log)
 
 
-def _replay_key(cfg: ValidationConfig, sol_path: Path, fmu_path: Path, soc0: float, h: float) -> str:
-    blob = json.dumps({"solution": sol_path.name, "fmu": fmu_path.name, "soc0": soc0, "h": h, "mode": cfg.mode,
-                       "version": REPLAY_VERSION}, sort_keys=True)
+def replay_key(cfg: ValidationConfig, sol_path: Path, params_sha256: str, soc0: float, h: float) -> str:
+    """What a replay's summary depends on: its solution (whose name is the solution's key), the
+    vehicle the FMU is built for, the FMU's own files and the replay code (by content,
+    :func:`phev_cosim.sources.replay_source_hash`), the start SOC, ``h`` and the mode. Not the
+    FMU's file name: that hashes every file of the package, reports included."""
+    blob = json.dumps({"solution": Path(sol_path).name, "vehicle": params_sha256, "code": replay_source_hash(),
+                       "soc0": soc0, "h": h, "mode": cfg.mode}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -146,7 +150,7 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
             row = {"variant": variant.name, "soc_points": n_s, "d_soc": prob.d_soc}
             pred = None                     # the DDP's own forward pass: one for both replays
             for h, tag in ((cfg.h, ""), (2 * cfg.h, "_2h")) if cfg.h_checked(n_s) else ((cfg.h, ""),):
-                key = _replay_key(cfg, Path(sol_path), Path(fmu_path), soc0, h)
+                key = replay_key(cfg, sol_path, prob.params.sha256, soc0, h)
                 cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json")
                 if cached is not None and not (keep and not tag and "trajectory" not in cached):
                     summary, replay_s, traj = cached["summary"], 0.0, cached.get("trajectory")
