@@ -11,9 +11,9 @@ The data flow, one way, one subpackage per stage::
 
 The names below are the facade: one import is enough for the common work::
 
-    from phev_cosim import load_params, load_cycle, PHEVProblem, MeshSpec, solve, forward_pass
+    from phev_cosim import load_params, load_cycle, PHEVProblem, MeshSpec, solve, predict
     prob = PHEVProblem(load_params(), load_cycle("udds"), MeshSpec(n_s=621))
-    df, prediction = forward_pass(prob, solve(prob), soc0=0.8)
+    df, prediction = predict(prob, solve(prob), soc0=0.8)
 
 Everything but the model is imported on first use, so that the FMU, which bundles this package,
 needs nothing beyond NumPy.
@@ -32,7 +32,7 @@ __version__ = "0.1.0"
 _LAZY = {
     "PHEVProblem": ".dp.problem", "MeshSpec": ".dp.problem",
     "Variant": ".dp.variants", "VARIANTS": ".dp.variants", "variant": ".dp.variants",
-    "forward_pass": ".dp.forward", "Prediction": ".dp.forward",
+    "predict": ".dp.forward", "forward_pass": ".dp.forward", "Prediction": ".dp.forward",
     "InterpolatedPolicy": ".dp.policy", "forward_interpolated": ".dp.policy",
     "build_fmu": ".fmu.build", "FmuRunner": ".fmu.run", "PowertrainSimulator": ".fmu.simulator",
     "replay": ".validation.replay", "ReplayResult": ".validation.replay",

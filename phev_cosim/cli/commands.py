@@ -50,8 +50,7 @@ def cmd_cycles(a) -> int:
 def cmd_solve(a) -> int:
     from ddp import solve
 
-    from ..dp.forward import forward_pass, no_path_reasons
-    from ..dp.policy import forward_interpolated
+    from ..dp.forward import no_path_reasons, predict
     from ..dp.problem import MeshSpec
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
@@ -64,10 +63,10 @@ def cmd_solve(a) -> int:
                 progress=not a.no_progress)
     predictions = []
     for soc0 in a.soc0:
-        df, pred = (forward_interpolated if prob.level_set else forward_pass)(prob, sol, soc0, a.omega0)
+        df, pred = predict(prob, sol, soc0, a.omega0)
         d = pred.to_dict()
         if not pred.feasible:
-            # the penalty is not fuel: say that there is no path, and why
+            # the fuel of a path that violates constraints is no prediction: say that there is no path, and why
             d.update({"fuel_gal": None, "fuel_g": None, "mpg": None, "no_feasible_path": no_path_reasons(prob, df)})
         predictions.append(d)
         if a.trajectory:

@@ -1,5 +1,6 @@
 """The DDP's prediction: the forward pass on the mesh as a DataFrame plus B.1's summary
-(formulation §7, "Forward pass" and "Summary")."""
+(formulation §7, "Forward pass" and "Summary"). :func:`predict` is the one entry point: it picks
+the forward pass the problem's formulation calls for."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
@@ -17,11 +18,24 @@ from .problem import NO_SOLUTION, TRACE_MISS_COST, PHEVProblem
 class Prediction:
     """What the DDP predicts for one start state: the summary of its forward pass (B.1).
 
-    ``fuel_gal`` is the sum of the step costs the recursion booked (it includes the
-    infeasibility cost of any violating step, so ``feasible`` is ``fuel_gal <= 1000``);
-    ``fuel_g`` is that sum converted to grams. ``free_steps``/``wasted_steps``: formulation §10.
-    ``moved_steps``: steps of an interpolating forward pass whose engine speed was moved to the
-    nearest node with a feasible input.
+    Attributes
+    ----------
+    soc0, omega0 : the start state (SOC, engine speed in rad/s; 0 = off)
+    soc_final, soc_depletion : SOC at the end of the cycle, and ``soc0 - soc_final``
+    fuel_gal, fuel_g : the fuel the path burns (US gal, g); never the infeasibility cost, which
+        is in ``penalty_gal``, nor the trace-miss charge
+    distance_mi : the cycle's distance (mi)
+    mpg : ``distance_mi / fuel_gal`` of the path (``inf`` without fuel); only a fuel economy
+        where ``feasible``
+    feasible : the path violates nothing (no infeasibility cost booked, A.1, B.1)
+    engine_starts : OFF2ON steps
+    free_steps, wasted_steps : steps whose SOC change the mesh hides (formulation §10)
+    infeasible_steps : steps that violate a constraint
+    penalty_gal : the infeasibility cost booked along the path, ``infeasible_steps`` times
+        :data:`~phev_cosim.dp.problem.INFEASIBLE_COST` (the recursion's; not fuel)
+    moved_steps : steps of an interpolating forward pass whose engine speed was moved to the
+        nearest node with a feasible input
+    trace_miss_s, trace_miss_kJ : steps (s) with a wheel-torque shortfall, and its wheel energy
     """
 
     soc0: float
@@ -37,8 +51,9 @@ class Prediction:
     free_steps: int
     wasted_steps: int
     infeasible_steps: int
+    penalty_gal: float = 0.0
     moved_steps: int = 0
-    trace_miss_s: float = 0.0       # steps (s) with a wheel-torque shortfall, and its wheel energy
+    trace_miss_s: float = 0.0
     trace_miss_kJ: float = 0.0
 
     def to_dict(self) -> dict:
@@ -49,9 +64,9 @@ def forward_pass(problem: PHEVProblem, sol: Solution, soc0: float,
                  omega0: float | None = None) -> tuple[pd.DataFrame, Prediction]:
     """Apply the stored policy from ``(omega0, soc0)`` (``omega0=None``: the best engine speed).
 
-    Returns one row per decision step (signals at the step's start node, the model's raw
-    ``soc_next`` and the snapped one) and the summary of B.1: fuel (gal), mpg, initial and final
-    SOC, depletion, engine starts and the "free"/"wasted" energy steps.
+    Returns one row per decision step (signals at the step's start node ``node_w``, the model's
+    raw ``soc_next`` and the snapped one) and the summary of B.1 (:class:`Prediction`).
+    :func:`predict` chooses between this and the interpolating DDP's forward pass.
     """
     r = rollout(problem, sol, soc0, omega0)
     N = sol.n_steps
@@ -67,24 +82,44 @@ def forward_pass(problem: PHEVProblem, sol: Solution, soc0: float,
     same = r.i2[1:] == r.i2[:-1]
     df = pd.DataFrame({
         "t_s": k * problem.dt, "v_mps": problem.cycle.speed[:N], "a_mps2": problem.cycle.accel[:N],
-        "omega_ce": w[:-1], "soc": s[:-1], "input": r.u, "case": [CASE_NAMES[c] for c in case],
+        "omega_ce": w[:-1], "soc": s[:-1], "node_w": r.i1[:-1], "input": r.u, "case": [CASE_NAMES[c] for c in case],
         "T_e": T_e, "omega_s1": sig["omega_s1"], "T_mg1": sig["T_mg1"], "omega_r2": sig["omega_r2"],
         "T_mg2": sig["T_mg2"], "T_fb": sig["T_fb"], "P_miss": sig["P_miss"], "P_batt": m.P_batt, "fuel_g": m.fuel_g,
         "cost_gal": r.cost, "feasible": r.feasible, "soc_next_model": r.x2_next_raw,
         "soc_next": s[1:], "omega_ce_next": w[1:],
         "free_step": same & (delta_raw < -0.1 * d), "wasted_step": same & (delta_raw > 0.1 * d),
     })
-    # the booked cost without the trace-miss charge (which is not fuel; it is reported apart)
-    fuel = float(r.cost.sum()) - TRACE_MISS_COST * float(np.sum(m.miss_J))
+    # the booked cost of each step without the infeasibility cost (a violating step: the model's
+    # own step cost), then without the trace-miss charge: neither is fuel, both are reported apart
+    booked = np.where(r.feasible, r.cost, problem.step_cost(m.fuel_g, m.miss_J))
+    fuel = float(booked.sum()) - TRACE_MISS_COST * float(np.sum(m.miss_J))
+    bad = int((~r.feasible).sum())
+    penalty = bad * float(problem.infeasible_cost)
     miles = problem.cycle.distance_mi
     summary = Prediction(
         soc0=float(s[0]), omega0=float(w[0]), soc_final=float(s[-1]), soc_depletion=float(s[0] - s[-1]),
         fuel_gal=fuel, fuel_g=fuel / problem.params.grams_to_gallons, distance_mi=miles,
-        mpg=miles / fuel if fuel > 0 else float("inf"), feasible=bool(fuel <= NO_SOLUTION),
+        mpg=miles / fuel if fuel > 0 else float("inf"), feasible=bool(fuel + penalty <= NO_SOLUTION),
         engine_starts=int(np.sum(case == OFF2ON)), free_steps=int(df["free_step"].sum()),
-        wasted_steps=int(df["wasted_step"].sum()), infeasible_steps=int((~r.feasible).sum()),
+        wasted_steps=int(df["wasted_step"].sum()), infeasible_steps=bad, penalty_gal=penalty,
         **trace_miss_totals(df, problem.dt))
     return df, summary
+
+
+def predict(problem: PHEVProblem, sol: Solution, soc0: float,
+            omega0: float | None = None) -> tuple[pd.DataFrame, Prediction]:
+    """The DDP's own prediction from ``soc0`` (and ``omega0``; ``None``: the best engine speed).
+
+    With the nearest-node cost-to-go the forward pass on the mesh (:func:`forward_pass`, B.1);
+    with a level-set problem the interpolating DDP's forward pass, SOC carried exactly and one
+    DDP step re-chosen per step (:func:`phev_cosim.dp.policy.forward_interpolated`). Both return
+    the same columns (``node_w``: the engine-speed node whose input table ``input`` indexes) and
+    a :class:`Prediction` whose fields mean the same.
+    """
+    if problem.level_set:
+        from .policy import forward_interpolated  # policy builds on this module
+        return forward_interpolated(problem, sol, soc0, omega0)
+    return forward_pass(problem, sol, soc0, omega0)
 
 
 def trace_miss_totals(df: pd.DataFrame, dt: float) -> dict:

@@ -144,7 +144,10 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
     Same columns and :class:`~phev_cosim.dp.forward.Prediction` as :func:`phev_cosim.dp.forward.forward_pass` (``free_step`` and
     ``wasted_step`` are always False: nothing is snapped), plus ``fallback`` per step and
     ``moved_steps``: steps at which the engine speed was moved to the nearest node with a
-    feasible input (:meth:`InterpolatedPolicy.choose_with_fallback`).
+    feasible input (:meth:`InterpolatedPolicy.choose_with_fallback`). ``node_w`` is the node of
+    the choice (after a fallback, the node it used); with a drifting engine speed every running
+    node has the same inputs and it is 1 for a running engine. Use
+    :func:`phev_cosim.dp.forward.predict`, which picks this or the mesh's forward pass.
     """
     pol = InterpolatedPolicy(problem, sol)
     w = pol.start_omega(soc0) if omega0 is None else float(omega0)
@@ -164,7 +167,7 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
         infeasible += not step_ok
         rows.append({
             "t_s": k * problem.dt, "v_mps": problem.cycle.speed[k], "a_mps2": problem.cycle.accel[k],
-            "omega_ce": w, "soc": s, "input": c.u, "case": CASE_NAMES[c.case], "T_e": c.T_e,
+            "omega_ce": w, "soc": s, "node_w": c.node, "input": c.u, "case": CASE_NAMES[c.case], "T_e": c.T_e,
             **c.signals, "P_batt": c.P_batt, "fuel_g": c.fuel_g,
             "cost_gal": c.cost_gal + (0.0 if step_ok else pen), "feasible": step_ok, "level": c.level,
             "soc_next_model": c.soc_next, "soc_next": c.soc_next, "omega_ce_next": c.omega_next,
@@ -174,12 +177,12 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
         w, s = (c.omega_next if on else 0.0), c.soc_next
     df = pd.DataFrame(rows)
     fuel_g = float(df["fuel_g"].sum())
-    fuel = fuel_g * problem.params.grams_to_gallons + (pen if infeasible else 0.0)
+    fuel = fuel_g * problem.params.grams_to_gallons
     miles = problem.cycle.distance_mi
     summary = Prediction(
         soc0=float(soc0), omega0=float(df["omega_ce"].iloc[0]), soc_final=s, soc_depletion=float(soc0) - s,
         fuel_gal=fuel, fuel_g=fuel_g, distance_mi=miles, mpg=miles / fuel if fuel > 0 else float("inf"),
-        feasible=bool(fuel <= NO_SOLUTION), engine_starts=int((df["case"] == "OFF2ON").sum()),
-        free_steps=0, wasted_steps=0, infeasible_steps=infeasible, moved_steps=moved,
-        **trace_miss_totals(df, problem.dt))
+        feasible=bool(infeasible == 0 and fuel <= NO_SOLUTION), engine_starts=int((df["case"] == "OFF2ON").sum()),
+        free_steps=0, wasted_steps=0, infeasible_steps=infeasible, penalty_gal=infeasible * pen,
+        moved_steps=moved, **trace_miss_totals(df, problem.dt))
     return df, summary

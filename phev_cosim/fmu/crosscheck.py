@@ -14,7 +14,7 @@ import pandas as pd
 
 from ddp import Solution
 
-from ..dp.forward import forward_pass
+from ..dp.forward import predict
 from ..dp.problem import PHEVProblem
 from ..validation.cache import atomic_write_text
 from ..validation.replay import fmu_switches, input_command
@@ -27,14 +27,9 @@ REF_OUTPUTS = ("soc", "omega_ce", "omega_mg1", "omega_mg2", "T_mg1", "T_mg2", "T
 
 def open_loop_inputs(problem: PHEVProblem, sol: Solution, soc0: float) -> tuple[pd.DataFrame, dict]:
     """The DDP's prediction's input sequence as FMU inputs per step, and the FMU's start values."""
-    if problem.level_set:
-        from ..dp.policy import forward_interpolated
-        df, s = forward_interpolated(problem, sol, soc0)
-        nodes = [max(1, int(problem.outer_grid.snap(w))) if w > 0 else 0 for w in df["omega_ce"]]
-    else:
-        df, s = forward_pass(problem, sol, soc0)
-        nodes = [int(problem.outer_grid.snap(w)) for w in df["omega_ce"]]
-    cmds = [input_command(problem, i, int(u)) for i, u in zip(nodes, df["input"])]
+    df, s = predict(problem, sol, soc0)
+    # the node each input was chosen at (not the speed snapped again: after a fallback they differ)
+    cmds = [input_command(problem, int(i), int(u)) for i, u in zip(df["node_w"], df["input"])]
     steps = pd.DataFrame({"time": df["t_s"].to_numpy(), "v": df["v_mps"].to_numpy(),
                           "a": df["a_mps2"].to_numpy(), "engine_on": [c[0] for c in cmds],
                           "T_e_cmd": [c[1] for c in cmds]})

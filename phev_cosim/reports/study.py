@@ -8,8 +8,7 @@ import pandas as pd
 
 from ddp import solve
 
-from ..dp.forward import forward_pass
-from ..dp.policy import forward_interpolated
+from ..dp.forward import predict
 from ..dp.problem import MeshSpec
 from ..dp.variants import THESIS, Variant
 from ..model.cycles import DriveCycle
@@ -33,15 +32,14 @@ def soc_mesh_study(params: Params, cycle: DriveCycle, soc_points: list[int], eng
         t0 = time.perf_counter()
         sol = solve(prob, engine=engine, memory_budget=memory_budget, progress=progress, store_all_c2g=prob.level_set)
         t_solve = time.perf_counter() - t0
-        fwd = forward_interpolated if prob.level_set else forward_pass
-        _, hi = fwd(prob, sol, 0.8)
-        _, lo = fwd(prob, sol, 0.3)
+        _, hi = predict(prob, sol, 0.8)
+        _, lo = predict(prob, sol, 0.3)
         th = THESIS_B2.get(n_s, (float("nan"),) * 3) if cycle.name == "udds" else (float("nan"),) * 3
         rows.append({
             "soc_points": n_s, "d_soc": prob.d_soc,
             "soc_final_from_0.8": hi.soc_final, "thesis_soc_final": th[0],
             "soc_final_diff": hi.soc_final - th[0],
-            # a forward pass without a feasible path books the penalty: no fuel economy to report
+            # a forward pass without a feasible path: no fuel economy to report
             "mpg_from_0.3": lo.mpg if lo.feasible else float("nan"), "thesis_mpg": th[1],
             "mpg_rel_diff": (lo.mpg / th[1] - 1) if lo.feasible else float("nan"),
             "feasible_from_0.3": lo.feasible, "feasible_from_0.8": hi.feasible,

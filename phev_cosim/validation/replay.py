@@ -26,8 +26,8 @@ from scipy.integrate import quad
 
 from ddp import Solution
 
-from ..dp.forward import forward_pass, no_path_reasons
-from ..dp.policy import InterpolatedPolicy, forward_interpolated
+from ..dp.forward import no_path_reasons, predict
+from ..dp.policy import InterpolatedPolicy
 from ..dp.problem import PHEVProblem
 from ..dp.variants import Variant
 from ..fmu.run import FmuRunner
@@ -154,16 +154,6 @@ def _nearest_feasible(problem: PHEVProblem, feas: np.ndarray, on: bool, w: float
     return None
 
 
-def prediction_of(problem: PHEVProblem, sol: Solution, soc0: float):
-    """The DDP's own forward pass from ``soc0``: on the mesh, or with SOC carried exactly for a
-    level-set problem (one DDP step re-chosen per step)."""
-    if problem.level_set:
-        return forward_interpolated(problem, sol, soc0)
-    if sol.feasible is None:
-        raise ValueError("replay: the solution has no per-step feasibility mask; solve with store_feasible=True")
-    return forward_pass(problem, sol, soc0)
-
-
 def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mode: str = "closed",
            h: float = DEFAULT_H, comm_per_step: int = 1, integrator: str = DEFAULT_INTEGRATOR,
            prediction: tuple | None = None) -> ReplayResult:
@@ -171,12 +161,14 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
 
     ``sol`` must carry the feasibility mask of every step (``solve(..., store_feasible=True)``),
     or J and L of every step for a level-set problem. ``prediction`` is the DDP's own forward
-    pass from ``soc0`` (:func:`prediction_of`), if it was computed already.
+    pass from ``soc0`` (:func:`phev_cosim.dp.forward.predict`), if it was computed already.
     """
     if mode not in ("closed", "open"):
         raise ValueError(f"replay mode: expected 'closed' or 'open', got {mode!r}")
+    if not problem.level_set and sol.feasible is None:
+        raise ValueError("replay: the solution has no per-step feasibility mask; solve with store_feasible=True")
     pol = InterpolatedPolicy(problem, sol) if problem.level_set else None
-    ddp_df, ddp_sum = prediction if prediction is not None else prediction_of(problem, sol, soc0)
+    ddp_df, ddp_sum = prediction if prediction is not None else predict(problem, sol, soc0)
     cyc, N, n_s = problem.cycle, sol.n_steps, sol.n2
     w0, s0 = ddp_sum.omega0, ddp_sum.soc0
     fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h, "integrator": integrator,
@@ -194,8 +186,8 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         i_s = int(problem.inner_grid.snap(s))
         reason = ""
         if mode == "open":
-            i_w_cmd = int(problem.outer_grid.snap(ddp_df["omega_ce"].iloc[k]))
-            u = int(ddp_df["input"].iloc[k])
+            # the node the prediction chose its input at (after a fallback not the snapped speed)
+            i_w_cmd, u = int(ddp_df["node_w"].iloc[k]), int(ddp_df["input"].iloc[k])
         elif pol is not None:
             # interpolating DDP: one step re-chosen at the FMU's own state (phev_cosim.dp.policy)
             c, reason = pol.choose_with_fallback(k, w, s, on)

@@ -139,8 +139,9 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
     solution is loaded from ``sol_path`` unless given)."""
     from ddp import Solution
 
+    from ..dp.forward import predict
     from ..fmu.run import FmuRunner
-    from .replay import prediction_of, replay
+    from .replay import replay
     t0 = time.perf_counter()
     prob = problem_for(cfg, variant, n_s)
     rows, trajs, fmu = [], {}, None
@@ -161,7 +162,7 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                         fmu = FmuRunner(fmu_path)
                     t1 = time.perf_counter()
                     if pred is None:
-                        pred = prediction_of(prob, sol, soc0)
+                        pred = predict(prob, sol, soc0)
                     r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred)
                     replay_s = time.perf_counter() - t1
                     summary = r.summary.to_dict()
