@@ -81,6 +81,7 @@ def test_cli_report_holds_both_variants_and_exit_codes(tmp_path, capsys):
             "--cache-dir", str(tmp_path / "cache"), "--workers", "2", "--no-progress", "--h", "0.05"]
     assert main(base) == 0
     rep = tmp_path / "rep"
+    assert not any(r["replay_cached"] for r in json.loads((rep / "results.json").read_text())["runs"])
     for f in ("report.md", "results.csv", "results.json", "gaps.png", "convergence.png",
               "trajectory_thesis_41_soc80.png", "trajectory_recommended_81_soc30.png"):
         assert (rep / f).exists(), f
@@ -97,7 +98,7 @@ def test_cli_report_holds_both_variants_and_exit_codes(tmp_path, capsys):
     assert main(base + ["--tolerance", "1000"]) == 0
     res = json.loads((rep / "results.json").read_text())
     assert res["timing"]["solves_run"] == 0 and res["timing"]["replays_run"] == 0
-    assert all(r["solve_cached"] for r in res["runs"])
+    assert all(r["solve_cached"] and r["replay_cached"] for r in res["runs"])
     assert main(base + ["--tolerance", "0"]) == 1
 
 

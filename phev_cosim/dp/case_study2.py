@@ -12,7 +12,7 @@ import pandas as pd
 from ddp import Grid, Stage, buffered_linspace
 
 from ..model.cycles import DriveCycle
-from ..model.params import Params
+from ..model.params import Params, mpg
 from ..model.powertrain import ON2ON, ModelOptions, ddp_four_variable_step, ddp_mechanical_step
 from .problem import INFEASIBLE_COST, LBFT, MeshSpec, inner_numpy, pack_tables, soc_mesh
 from .variants import THESIS
@@ -110,6 +110,6 @@ def case_study_2(params: Params, cycle: DriveCycle, window: tuple[int, int], ful
                     fuel = float(r.cost.sum())
                     row[f"fuel_gal_from_{soc0}"] = fuel
                     row[f"final_soc_from_{soc0}"] = float(full.inner_grid.values[r.i2[-1]])
-                    row[f"mpg_from_{soc0}"] = cycle.distance_mi / fuel
+                    row[f"mpg_from_{soc0}"] = mpg(cycle.distance_mi, fuel)
             rows.append(row)
     return pd.DataFrame(rows)

@@ -10,6 +10,7 @@ import pandas as pd
 
 from ddp import Solution, rollout
 
+from ..model.params import mpg
 from ..model.powertrain import CASE_NAMES, OFF2OFF, OFF2ON
 from .problem import NO_SOLUTION, TRACE_MISS_COST, PHEVProblem
 
@@ -99,7 +100,7 @@ def forward_pass(problem: PHEVProblem, sol: Solution, soc0: float,
     summary = Prediction(
         soc0=float(s[0]), omega0=float(w[0]), soc_final=float(s[-1]), soc_depletion=float(s[0] - s[-1]),
         fuel_gal=fuel, fuel_g=fuel / problem.params.grams_to_gallons, distance_mi=miles,
-        mpg=miles / fuel if fuel > 0 else float("inf"), feasible=bool(fuel + penalty <= NO_SOLUTION),
+        mpg=mpg(miles, fuel), feasible=bool(fuel + penalty <= NO_SOLUTION),
         engine_starts=int(np.sum(case == OFF2ON)), free_steps=int(df["free_step"].sum()),
         wasted_steps=int(df["wasted_step"].sum()), infeasible_steps=bad, penalty_gal=penalty,
         **trace_miss_totals(df, problem.dt))

@@ -18,6 +18,7 @@ from ddp import Solution
 from ddp.interp import inner_weights, lookup
 
 from ..model.battery import pack_maps
+from ..model.params import mpg
 from ..model.powertrain import CASE_NAMES, OFF2ON, ON2ON
 from .forward import Prediction, trace_miss_totals
 from .problem import NO_SOLUTION, PHEVProblem, inner_numpy_level
@@ -181,7 +182,7 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
     miles = problem.cycle.distance_mi
     summary = Prediction(
         soc0=float(soc0), omega0=float(df["omega_ce"].iloc[0]), soc_final=s, soc_depletion=float(soc0) - s,
-        fuel_gal=fuel, fuel_g=fuel_g, distance_mi=miles, mpg=miles / fuel if fuel > 0 else float("inf"),
+        fuel_gal=fuel, fuel_g=fuel_g, distance_mi=miles, mpg=mpg(miles, fuel),
         feasible=bool(infeasible == 0 and fuel <= NO_SOLUTION), engine_starts=int((df["case"] == "OFF2ON").sum()),
         free_steps=0, wasted_steps=0, infeasible_steps=infeasible, penalty_gal=infeasible * pen,
         moved_steps=moved, **trace_miss_totals(df, problem.dt))

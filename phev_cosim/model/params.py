@@ -184,6 +184,12 @@ class Params:
         return 1.0 / 1000.0 / self.rho_fuel * GRAMS_TO_GALLONS_NUMERATOR
 
 
+def mpg(distance_mi: float, fuel_gal: float) -> float:
+    """Fuel economy (miles per US gallon); ``inf`` for a distance driven without fuel. The one
+    place it is computed."""
+    return distance_mi / fuel_gal if fuel_gal > 0 else float("inf")
+
+
 # --- schema -----------------------------------------------------------------------------------
 # (unit, rule) per scalar; rule: "pos" > 0, "nonneg" >= 0, "neg" < 0, "any", "frac" in (0, 1)
 _SCALARS: dict[str, dict[str, tuple[str, str]]] = {

@@ -12,6 +12,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
+from ..validation.results import h_word
+from ..validation.validate import gaps
 
 
 def _label(cfg: dict, variant: str) -> str:
@@ -48,23 +50,22 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
         cfg, runs = load_report(f)
         from ..model.params import load_params
         g2gal = load_params(cfg.get("params")).grams_to_gallons
+        headline = gaps(runs).set_index(["variant", "soc_points"])
         for (variant, n), g in runs.groupby(["variant", "soc_points"], sort=False):
             hi, lo = g[g["soc0"] == g["soc0"].max()].iloc[0], g[g["soc0"] == g["soc0"].min()].iloc[0]
+            gp = headline.loc[(variant, n)]
             label = _label(cfg, variant)
             r = {"cycle": cfg["cycle"], "variant": label, "soc_points": int(n),
-                 "ddp_depletion": hi["ddp_soc_depletion"] if hi["ddp_feasible"] else np.nan,
-                 "fmu_depletion": hi["fmu_soc_depletion"],
-                 "ddp_cc_fuel_g": lo["ddp_cc_fuel_gal"] / g2gal if lo["ddp_feasible"] else np.nan,
-                 "fmu_cc_fuel_g": lo["fmu_cc_fuel_gal"] / g2gal,
-                 "h_converged": "/".join(_converged(x) for x in (hi.get("h_converged"), lo.get("h_converged"))),
+                 "ddp_depletion": gp["ddp_depletion"], "fmu_depletion": gp["fmu_depletion"],
+                 "ddp_cc_fuel_g": gp["ddp_cc_fuel_gal"] / g2gal, "fmu_cc_fuel_g": gp["fmu_cc_fuel_gal"] / g2gal,
+                 "depletion_gap_pct": gp["depletion_gap_pct"], "cc_fuel_gap_pct": gp["cc_fuel_gap_pct"],
+                 "h_converged": "/".join(h_word(x) for x in (hi.get("h_converged"), lo.get("h_converged"))),
                  "fmu_violation_s": f"{hi['fmu_violation_total_s']:.0f}/{lo['fmu_violation_total_s']:.0f}",
                  "fold_s": f"{hi['fold_s']:.0f}/{lo['fold_s']:.0f}",
                  "starts_ddp_fmu": f"{int(lo['ddp_engine_starts'])}/{int(lo['fmu_engine_starts'])}",
                  "fallback_steps": f"{int(hi['fallback_steps'])}/{int(lo['fallback_steps'])}",
                  "trace_miss_s": "/".join(f"{x.get('ddp_trace_miss_s', 0.0):.0f}:{x.get('fmu_trace_miss_s', 0.0):.0f}"
                                           for x in (hi, lo))}
-            r["depletion_gap_pct"] = 100 * (r["ddp_depletion"] / r["fmu_depletion"] - 1)
-            r["cc_fuel_gap_pct"] = 100 * (r["ddp_cc_fuel_g"] / r["fmu_cc_fuel_g"] - 1)
             if times is not None and cfg["cycle"] == "udds" and (variant, n) in times.index:
                 r["solve_s"], r["solve_ratio"] = times.loc[(variant, n)]
             else:
@@ -79,13 +80,6 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
             if np.isnan(r["solve_ratio"]) and (r["cycle"], r["soc_points"]) in base.index:
                 df.loc[i, "solve_ratio"] = r["solve_s"] / base.loc[(r["cycle"], r["soc_points"])]
     return df
-
-
-def _converged(x) -> str:
-    """A run's h-check verdict as read back from results.json (True, False, or None/NaN)."""
-    if x is None or (isinstance(x, float) and np.isnan(x)):
-        return "not checked"
-    return "yes" if bool(x) else "no"
 
 
 def compare_markdown(df: pd.DataFrame, command: str) -> str:

@@ -15,6 +15,7 @@ import pandas as pd
 
 from ..validation.cache import atomic_savefig, atomic_write_text
 from ..validation.replay import ENGINE_TO_PACK_EFFICIENCY
+from ..validation.results import h_status
 from ..validation.validate import H_CONVERGENCE_FUEL, H_CONVERGENCE_SOC, Timing, ValidationConfig, config_dict, gaps
 from .study import THESIS_B2
 
@@ -61,14 +62,14 @@ def _pct(a: float, b: float, near_zero: float, unit: str, fmt: str = ".4f") -> s
 
 
 def _h(v, change_soc, change_fuel) -> str:
-    if v is None or (isinstance(v, float) and np.isnan(v)):
+    if h_status(v) is None:
         return "not checked"
     detail = f"(2h: depletion {change_soc:+.4f}, fuel {100 * change_fuel:.1f}%)"
     return f"converged {detail}" if v else f"**NOT converged** {detail}"
 
 
 def _h_short(v, change_fuel) -> str:
-    if v is None or (isinstance(v, float) and np.isnan(v)):
+    if h_status(v) is None:
         return "not checked"
     return "converged" if v else f"NOT converged (fuel {100 * change_fuel:.1f}%)"
 

@@ -32,6 +32,7 @@ from ..dp.problem import PHEVProblem
 from ..dp.variants import Variant
 from ..fmu.run import FmuRunner
 from ..fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR
+from ..model.params import mpg
 
 #: Engine-to-pack efficiency for the charge correction: fuel energy (LHV) to pack chemical energy
 #: (engine ~35% x generator, inverter and charging ~85%), in the spirit of SAE J1711.
@@ -237,11 +238,10 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         ddp_soc_final=ddp_sum.soc_final, fmu_soc_final=float(out["soc"]),
         ddp_soc_depletion=ddp_sum.soc_depletion, fmu_soc_depletion=s0 - float(out["soc"]),
         ddp_fuel_gal=ddp_sum.fuel_g * g2gal, fmu_fuel_gal=fmu_fuel * g2gal,
-        ddp_mpg=miles / (ddp_sum.fuel_g * g2gal) if ddp_sum.fuel_g > 0 else float("inf"),
-        fmu_mpg=miles / (fmu_fuel * g2gal) if fmu_fuel > 0 else float("inf"),
+        ddp_mpg=mpg(miles, ddp_sum.fuel_g * g2gal), fmu_mpg=mpg(miles, fmu_fuel * g2gal),
         ddp_pack_energy_kJ=ddp_epack / 1e3, fmu_pack_energy_kJ=fmu_epack / 1e3,
         ddp_cc_fuel_gal=ddp_cc * g2gal, fmu_cc_fuel_gal=fmu_cc * g2gal,
-        ddp_cc_mpg=miles / (ddp_cc * g2gal), fmu_cc_mpg=miles / (fmu_cc * g2gal),
+        ddp_cc_mpg=mpg(miles, ddp_cc * g2gal), fmu_cc_mpg=mpg(miles, fmu_cc * g2gal),
         max_soc_gap=float(np.max(np.abs(ddp_soc - traj["soc"].to_numpy()))),
         ddp_engine_starts=ddp_sum.engine_starts,
         fmu_engine_starts=int(np.sum((eng[1:] != 0) & (eng[:-1] == 0))),

@@ -162,7 +162,7 @@ def _run(run: Run) -> dict:
     sol, cached = solve_cached(prob, run.cfg.cache_dir, run.cfg.engine)
     fmu = fmu_for(params, run.cfg.cache_dir)
     res = _replays(run.cfg, run.variant, run.n_s, str(solution_path(prob, run.cfg.cache_dir)), str(fmu))
-    rows = [{**r, "solve_s": sol.meta["seconds_total"], "solve_cached": cached} for r in res["rows"]]
+    rows = [replace(r, solve_s=sol.meta["seconds_total"], solve_cached=cached).to_dict() for r in res["rows"]]
     return {**run.describe(), "rows": rows, "wall_s": time.perf_counter() - t0}
 
 

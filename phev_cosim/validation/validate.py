@@ -1,12 +1,13 @@
 """The main job: solve the DDP per variant and SOC mesh, replay its policy through the FMU,
 compare (formulation §9).
 
-Two stages. **Solves** run one after another in this process on every core (numba's threads),
-each from the cache when it is there. **Replays** then run in parallel on the executor (local
-processes or Dask), one task per (variant, mesh): it loads its solution from the cache and
-replays every SOC_0 at ``h`` and, to check the replay's own convergence, at ``2 h``. A replay's
-summary is cached too, keyed by everything it depends on, so a second run replays nothing it
-has already replayed. The report is written by :mod:`phev_cosim.reports.report`.
+One task per (variant, mesh) runs on the executor's workers (local processes or Dask, in
+parallel): it **solves** its mesh with the worker's one numba thread, or loads the solution from
+the cache, then **replays** it from every SOC_0 at ``h`` and, to check the replay's own
+convergence, at ``2 h``. A replay's summary is cached too, keyed by what it depends on
+(:func:`replay_key`), so a second run replays nothing it has already replayed. Each run is a
+:class:`~phev_cosim.validation.results.RunResult`. The report is written by
+:mod:`phev_cosim.reports.report`.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import copy
 import hashlib
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +26,10 @@ from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
 from ..sources import replay_source_hash
 from .cache import atomic_write_text, read_json_or_none
+from .results import H_CONVERGENCE_FUEL, H_CONVERGENCE_SOC, HCheck, RunResult, all_converged, gap_pct
 
-#: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
-#: this (absolute) and charge-corrected fuel by less than this (relative).
-H_CONVERGENCE_SOC = 0.002
-H_CONVERGENCE_FUEL = 0.01
+__all__ = ["H_CONVERGENCE_FUEL", "H_CONVERGENCE_SOC", "RunResult", "ValidationConfig", "gaps", "run_validation"]
+
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
 
@@ -148,13 +148,13 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
     keep = n_s in cfg.trajectories_for
     try:
         for soc0 in cfg.soc0s:
-            row = {"variant": variant.name, "soc_points": n_s, "d_soc": prob.d_soc}
+            done = {}                       # h tag -> (summary, seconds, from the cache)
             pred = None                     # the DDP's own forward pass: one for both replays
             for h, tag in ((cfg.h, ""), (2 * cfg.h, "_2h")) if cfg.h_checked(n_s) else ((cfg.h, ""),):
                 key = replay_key(cfg, sol_path, prob.params.sha256, soc0, h)
                 cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json")
                 if cached is not None and not (keep and not tag and "trajectory" not in cached):
-                    summary, replay_s, traj = cached["summary"], 0.0, cached.get("trajectory")
+                    summary, replay_s, traj, hit = cached["summary"], 0.0, cached.get("trajectory"), True
                 else:
                     if sol is None:
                         sol = Solution.load(sol_path, expect=prob.metadata())
@@ -164,27 +164,18 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                     if pred is None:
                         pred = predict(prob, sol, soc0)
                     r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred)
-                    replay_s = time.perf_counter() - t1
+                    replay_s, hit = time.perf_counter() - t1, False
                     summary = r.summary.to_dict()
                     traj = {"fmu": r.trajectory.to_dict("list"), "ddp": r.ddp.to_dict("list")} if keep and not tag else None
                     atomic_write_text(Path(cfg.cache_dir) / "replays" / f"{key}.json",
                                       json.dumps({"summary": summary, **({"trajectory": traj} if traj else {})},
                                                  default=_jsonable))
-                if tag:
-                    row.update({"fmu_soc_depletion_2h": summary["fmu_soc_depletion"],
-                                "fmu_cc_fuel_gal_2h": summary["fmu_cc_fuel_gal"], "replay_2h_s": replay_s})
-                else:
-                    row.update({**summary, "replay_s": replay_s, "replay_cached": replay_s == 0.0})
-                    if traj:
-                        trajs[soc0] = {k: pd.DataFrame(v) for k, v in traj.items()}
-            if "fmu_soc_depletion_2h" in row:
-                d_soc = abs(row["fmu_soc_depletion_2h"] - row["fmu_soc_depletion"])
-                d_fuel = abs(row["fmu_cc_fuel_gal_2h"] / row["fmu_cc_fuel_gal"] - 1)
-                row.update({"h_change_soc": d_soc, "h_change_cc_fuel": d_fuel,
-                            "h_converged": bool(d_soc < H_CONVERGENCE_SOC and d_fuel < H_CONVERGENCE_FUEL)})
-            else:
-                row.update({"h_change_soc": np.nan, "h_change_cc_fuel": np.nan, "h_converged": None})
-            rows.append(row)
+                done[tag] = (summary, replay_s, hit)
+                if traj and not tag:
+                    trajs[soc0] = {k: pd.DataFrame(v) for k, v in traj.items()}
+            summary, replay_s, hit = done[""]
+            check = HCheck.of(summary, done["_2h"][0], done["_2h"][1]) if "_2h" in done else None
+            rows.append(RunResult(variant.name, n_s, prob.d_soc, summary, replay_s, hit, check))
     finally:
         if fmu is not None:
             fmu.close()
@@ -202,8 +193,7 @@ def _mesh_task(task) -> dict:
     sol, cached = solve_cached(prob, cfg.cache_dir, cfg.engine, log=warnings.append)
     t1 = time.perf_counter()
     res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol)
-    for r in res["rows"]:
-        r.update({"solve_s": sol.meta["seconds_total"], "solve_cached": cached})
+    res["rows"] = [replace(r, solve_s=sol.meta["seconds_total"], solve_cached=cached) for r in res["rows"]]
     res.update({"solve_wall_s": t1 - t0, "replays_wall_s": time.perf_counter() - t1, "warnings": warnings})
     return res
 
@@ -278,11 +268,11 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
         timing.solves_s += res["solve_wall_s"]
         timing.replays_s += res["replays_wall_s"]
         for r in res["rows"]:
-            rows.append(r)
-            timing.replays_cached += bool(r["replay_cached"])
-            timing.replays_run += not r["replay_cached"]
-        timing.solves_cached += bool(res["rows"][0]["solve_cached"])
-        timing.solves_run += not res["rows"][0]["solve_cached"]
+            rows.append(r.to_dict())
+            timing.replays_cached += r.cached
+            timing.replays_run += not r.cached
+        timing.solves_cached += res["rows"][0].solve_cached
+        timing.solves_run += not res["rows"][0].solve_cached
     timing.wall_s = wall
     names = [v.name for v in cfg.variants]
     df = pd.DataFrame(rows)
@@ -295,35 +285,28 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
 
 def gaps(df: pd.DataFrame) -> pd.DataFrame:
     """The headline gaps per variant and mesh, in percent: SOC depletion from the highest SOC_0
-    and charge-corrected fuel from the lowest. ``NaN`` where the DDP has no feasible path."""
+    and charge-corrected fuel from the lowest. ``NaN`` where the DDP has no feasible path. The one
+    place they are computed (reports and ``compare`` read them from here)."""
     out = []
     for (variant, n), g in df.groupby(["variant", "soc_points"], sort=False):
         hi = g[g["soc0"] == g["soc0"].max()].iloc[0]
         lo = g[g["soc0"] == g["soc0"].min()].iloc[0]
         r = {"variant": variant, "soc_points": n,
              "ddp_depletion": hi["ddp_soc_depletion"], "fmu_depletion": hi["fmu_soc_depletion"],
-             "depletion_gap_pct": 100 * (hi["ddp_soc_depletion"] / hi["fmu_soc_depletion"] - 1),
+             "depletion_gap_pct": gap_pct(hi["ddp_soc_depletion"], hi["fmu_soc_depletion"]),
              "ddp_cc_fuel_gal": lo["ddp_cc_fuel_gal"], "fmu_cc_fuel_gal": lo["fmu_cc_fuel_gal"],
-             "cc_fuel_gap_pct": 100 * (lo["ddp_cc_fuel_gal"] / lo["fmu_cc_fuel_gal"] - 1),
+             "cc_fuel_gap_pct": gap_pct(lo["ddp_cc_fuel_gal"], lo["fmu_cc_fuel_gal"]),
              "ddp_mpg": lo["ddp_mpg"], "fmu_mpg": lo["fmu_mpg"],
              "ddp_feasible": bool(hi["ddp_feasible"] and lo["ddp_feasible"]),
-             "h_converged": _all_converged(g["h_converged"]),
-             "solve_s": float(g["solve_s"].iloc[0]), "solve_cached": bool(g["solve_cached"].iloc[0])}
+             "h_converged": all_converged(g["h_converged"]) if "h_converged" in g else None,
+             "solve_s": float(g["solve_s"].iloc[0]) if "solve_s" in g else float("nan"),
+             "solve_cached": bool(g["solve_cached"].iloc[0]) if "solve_cached" in g else False}
         if not lo["ddp_feasible"]:       # no feasible path (A.1, B.1): no prediction to compare
             r.update({k: float("nan") for k in ("ddp_cc_fuel_gal", "cc_fuel_gap_pct", "ddp_mpg")})
         if not hi["ddp_feasible"]:
             r.update({k: float("nan") for k in ("ddp_depletion", "depletion_gap_pct")})
         out.append(r)
     return pd.DataFrame(out)
-
-
-def _all_converged(values) -> bool | None:
-    """True/False if every replay of the mesh was checked in h (and all/any converged), None if
-    none was checked."""
-    checked = [v for v in values if v is not None and not (isinstance(v, float) and np.isnan(v))]
-    if not checked:
-        return None
-    return bool(all(checked))
 
 
 def config_dict(cfg: ValidationConfig) -> dict:
