@@ -19,7 +19,8 @@ SOLUTION_SOURCES = ("phev_cosim/model", "phev_cosim/dp", "ddp")
 #: what a replay's numbers depend on besides its solution: the FMU's own files (the slave, its
 #: integrator and the model it integrates, its model description) and the replay code (the
 #: master, the replay loop and the DDP's prediction)
-REPLAY_SOURCES = ("fmu_src/phev_powertrain.py", "phev_cosim/fmu/simulator.py", "phev_cosim/fmu/build.py",
+REPLAY_SOURCES = ("fmu_src/phev_powertrain.py", "phev_cosim/_fmu_src/phev_powertrain.py",   # checkout, installed
+                  "phev_cosim/fmu/simulator.py", "phev_cosim/fmu/build.py",
                   "phev_cosim/model", "phev_cosim/fmu/run.py", "phev_cosim/validation/replay.py",
                   "phev_cosim/dp/forward.py", "phev_cosim/dp/policy.py")
 

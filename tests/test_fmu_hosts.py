@@ -70,7 +70,7 @@ def test_ecos_cli_without_the_environment_fails(fmu_path, ecos_cli, tmp_path):
 def test_crosscheck_files_reproduce_with_fmpy(tmp_path):
     """export-crosscheck on a short user cycle; simulating its _in.csv with fmpy.simulate_fmu
     reproduces its _ref.csv."""
-    from phev_cosim.fmu.crosscheck import REF_OUTPUTS, simulate_crosscheck
+    from phev_cosim.validation.crosscheck import REF_OUTPUTS, simulate_crosscheck
     cyc = tmp_path / "short.csv"
     rows = ["time_s,speed_mps"] + [f"{t},{min(t, 40) * 0.3 if t < 80 else max(0.0, 12 - (t - 80) * 0.3)}"
                                    for t in range(121)]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 from pathlib import Path
@@ -304,6 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from ddp import MemoryBudgetError
+    # the commands write figures to files and never show them: a file-only backend unless the
+    # user chose one (the library's plotting functions leave the backend to their caller)
+    os.environ.setdefault("MPLBACKEND", "Agg")
     ap = build_parser()
     try:
         a = ap.parse_args(argv)

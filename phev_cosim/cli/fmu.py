@@ -49,10 +49,10 @@ def cmd_fmu_env(a) -> int:
 
 
 def cmd_export_crosscheck(a) -> int:
-    from ..fmu.crosscheck import open_loop_inputs, write_crosscheck
     from ..model.cycles import load_cycle
     from ..model.params import load_params
     from ..validation.cache import atomic_copy
+    from ..validation.crosscheck import open_loop_inputs, write_crosscheck
     from ..validation.validate import ValidationConfig, fmu_for, problem_for, solve_cached
     from . import options as opt
     params = load_params(a.params)

@@ -157,11 +157,9 @@ def bench_markdown(df: pd.DataFrame, floor: float, command: str, machine: str, c
 
 
 def bench_plot(df: pd.DataFrame, path) -> None:
-    import matplotlib
+    import matplotlib.pyplot as plt
 
     from ..validation.cache import atomic_savefig
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for (v, e), g in df.groupby(["variant", "engine"], sort=False):
         g = g.groupby("soc_points")["solve_s"].median()

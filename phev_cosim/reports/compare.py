@@ -108,11 +108,9 @@ def compare_markdown(df: pd.DataFrame, command: str) -> str:
 
 def compare_plot(df: pd.DataFrame, path: str | Path) -> None:
     """Both headline gaps against the SOC mesh, one line per (cycle, variant); the 5% band."""
-    import matplotlib
+    import matplotlib.pyplot as plt
 
     from ..validation.cache import atomic_savefig
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
     for (cyc, var), g in df.groupby(["cycle", "variant"], sort=False):
         g = g.sort_values("soc_points")

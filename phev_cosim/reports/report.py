@@ -104,8 +104,6 @@ def headline(df: pd.DataFrame, g2gal: float) -> pd.DataFrame:
 
 
 def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path, g2gal: float) -> list[str]:
-    import matplotlib
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     names = []
     g = gaps(df)

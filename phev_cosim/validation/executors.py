@@ -4,7 +4,9 @@ Both take a function and a list of tasks and yield ``(task, result, error)`` as 
 failed run yields its exception and the others go on. Results are identical whichever executor
 ran them (each run is deterministic and self-contained). With Dask, each run returns only its
 summary; DDP solutions stay in the cache folder (which must be reachable from every worker: a
-shared file system, or the same machine).
+shared file system, or the same machine). Only workers this module starts are set up by it (one
+numba thread each, killed with their parent); the workers of a user's own Dask cluster are not
+touched.
 """
 from __future__ import annotations
 
@@ -74,7 +76,10 @@ def _run_dask(fn, tasks, workers, scheduler):
     else:
         client = Client(scheduler)
     try:
-        client.run(_worker_init, 1)
+        if cluster is not None:
+            # our own workers: one numba thread each, and gone with this process. A user's
+            # cluster (``scheduler``) is theirs: its workers' set-up is left as it is.
+            client.run(_worker_init, 1)
         futs = {client.submit(fn, t, pure=False): t for t in tasks}
         for f in dask_completed(list(futs)):
             t = futs[f]

@@ -16,10 +16,10 @@ from ddp import Solution
 
 from ..dp.forward import predict
 from ..dp.problem import PHEVProblem
-from ..validation.cache import atomic_write_text
-from ..validation.replay import fmu_switches, input_command
-from .run import FmuRunner, run_schedule
-from .simulator import DEFAULT_H
+from ..fmu.run import FmuRunner, run_schedule
+from ..fmu.simulator import DEFAULT_H
+from .cache import atomic_write_text
+from .replay import fmu_switches, input_command
 
 REF_OUTPUTS = ("soc", "omega_ce", "omega_mg1", "omega_mg2", "T_mg1", "T_mg2", "T_fb", "P_batt", "fuel_mass",
                "distance", "engine_state")
