@@ -141,7 +141,7 @@ def test_constraint_flags_name_the_limit(params):
     # Engine torque above 75.2 lb-ft: only the engine-torque flag trips.
     m = ddp_mechanical_step(params, ON2ON, 250.0, 104.0, 10.0, 0.0, 1.0, OPTS)
     assert not m.feasible and m.violations["engine_torque"]
-    # Engine-off driving above 36.2 mph puts M/G1 beyond -5500 rpm (thesis_parameters.md 7).
+    # Engine-off driving above 36.2 mph puts M/G1 beyond -5500 rpm (formulation §6: the M/G1 speed limit).
     m = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, 17.0, 0.0, 1.0, OPTS)
     assert m.violations["mg1_speed"] and not m.feasible
     m = ddp_mechanical_step(params, OFF2OFF, 0.0, 0.0, 15.0, 0.0, 1.0, OPTS)
