@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import errno
 import json
+import os
 import platform
 import sys
 from pathlib import Path
@@ -58,8 +59,7 @@ def cmd_cycles(a) -> int:
 def cmd_solve(a) -> int:
     from ddp import solve, storage_bytes
 
-    from ..dp.forward import forward_pass, no_path_reasons
-    from ..dp.policy import forward_interpolated
+    from ..dp.forward import no_path_reasons, predict
     from ..dp.problem import MeshSpec
     from ..validation.validate import STREAM_ABOVE_BYTES
     params, cycle = _vehicle_and_cycle(a)
@@ -80,10 +80,10 @@ def cmd_solve(a) -> int:
                 progress=not a.no_progress, stream_to=stream_to)
     predictions = []
     for soc0 in a.soc0:
-        df, pred = (forward_interpolated if prob.level_set else forward_pass)(prob, sol, soc0, a.omega0)
+        df, pred = predict(prob, sol, soc0, a.omega0)
         d = pred.to_dict()
         if not pred.feasible:
-            # the penalty is not fuel: say that there is no path, and why
+            # the fuel of a path that violates constraints is no prediction: say that there is no path, and why
             d.update({"fuel_gal": None, "fuel_g": None, "mpg": None, "no_feasible_path": no_path_reasons(prob, df)})
         predictions.append(d)
         if a.trajectory:
@@ -352,6 +352,9 @@ def _one_line_warnings() -> None:
 def main(argv: list[str] | None = None) -> int:
     from ddp import MemoryBudgetError
     _one_line_warnings()
+    # the commands write figures to files and never show them: a file-only backend unless the
+    # user chose one (the library's plotting functions leave the backend to their caller)
+    os.environ.setdefault("MPLBACKEND", "Agg")
     ap = build_parser()
     try:
         a = ap.parse_args(argv)

@@ -50,11 +50,11 @@ def cmd_fmu_env(a) -> int:
 
 
 def cmd_export_crosscheck(a) -> int:
-    from ..fmu.crosscheck import open_loop_inputs, write_crosscheck
     from ..io import atomic_copy, check_writable
     from ..model.cycles import load_cycle
     from ..model.params import load_params
     from ..validation.cache import cache_lock, open_cache
+    from ..validation.crosscheck import open_loop_inputs, write_crosscheck
     from ..validation.validate import ValidationConfig, fmu_for, problem_for, solve_cached
     from . import options as opt
     params = load_params(a.params)

@@ -56,6 +56,8 @@ def write_policy_data(path: str | Path, problem: PHEVProblem, sol: Solution, var
             "source": problem.cycle.source}, "mesh": vars(problem.mesh), "shape": [sol.n1, sol.n2],
             "n_steps": sol.n_steps, "info": info, "arrays": {}}
     arrays = {"speed": problem.cycle.speed, **solution_arrays(problem, sol)}
+    if problem.cycle.grade is not None:
+        arrays["grade"] = problem.cycle.grade
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_LZMA) as z:
         for name, a in arrays.items():
@@ -79,7 +81,7 @@ def read_policy_data(path: str | Path, params) -> tuple[PHEVProblem, Solution, V
         arr = {n: _unshuffle(z.read(f"{n}.bin"), d["dtype"], d["shape"]) for n, d in meta["arrays"].items()}
     v = Variant(**meta["variant"])
     c = meta["cycle"]
-    cycle = DriveCycle(c["name"], arr["speed"], float(c["dt"]), c["source"])
+    cycle = DriveCycle(c["name"], arr["speed"], float(c["dt"]), c["source"], arr.get("grade"))
     problem = v.problem(params, cycle, MeshSpec(**meta["mesh"]))
     n1, n2 = meta["shape"]
     n = int(meta["n_steps"])

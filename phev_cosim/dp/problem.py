@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import hashlib
 from collections import OrderedDict
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -22,13 +22,13 @@ from ..model.battery import pack_current, pack_maps
 from ..model.cycles import DriveCycle
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
-from .variants import INTERPOLATIONS, THESIS
+from ..sources import solution_source_hash
+from .variants import THESIS, Variant
+from .variants import variant as as_variant
 
 LBFT = 1.356            # N*m per lb-ft (A.2)
 INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
-CODE_VERSION = "phev-ddp-1"  # bump when the DDP's numbers may change (cache keys)
-LEVEL_SET_VERSION = 3        # the same for the interpolating DDP only
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
 ROW_CACHE = 8192             # single-state rows kept (about 30 kB each)
 #: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
@@ -185,33 +185,35 @@ class PHEVProblem:
     params : the vehicle
     cycle : the speed trace (its ``dt`` is the DDP step)
     mesh : mesh sizes (default: Table 4.5 with 1621 SOC points)
-    options : model switches (default: the thesis variant's, :data:`variants.THESIS`)
-    interpolation : how the cost-to-go is read at a next state (formulation §7): ``"nearest"`` (the
-        thesis, A.9), ``"soc"`` (feasibility-safe linear in SOC, nearest in engine speed) or
-        ``"soc+omega"`` (linear in both; between running-engine nodes only, "off" stays a node)
+    variant : the formulation (a :class:`~phev_cosim.dp.variants.Variant` or its name; default the
+        thesis's DDP): it alone sets the model switches (:meth:`Variant.options`), how the
+        cost-to-go is read at a next state (``interpolation``: ``"nearest"`` node, the thesis, A.9;
+        ``"soc"`` feasibility-safe linear in SOC; ``"soc+omega"`` linear in both, between
+        running-engine nodes only), the steered engine speed (``speed_steps``) and trace miss.
+        Derived variants: ``THESIS.with_switches(lookup="linear")``.
     """
 
     infeasible_cost = INFEASIBLE_COST
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
-                 options: ModelOptions | None = None, interpolation: str = "nearest",
-                 speed_steps: int = 0, trace_miss: bool = False):
-        if interpolation not in INTERPOLATIONS:
-            raise ValueError(f"interpolation: expected one of {INTERPOLATIONS}, got {interpolation!r}")
+                 variant: Variant | str = THESIS):
+        if isinstance(variant, ModelOptions):
+            raise TypeError("PHEVProblem: the fourth argument is the formulation, a Variant (e.g. "
+                            "THESIS.with_switches(lookup='linear')), not ModelOptions: a variant's model "
+                            "options are derived from it (Variant.options())")
+        variant = as_variant(variant)
+        speed_steps = variant.speed_steps
         if not (isinstance(speed_steps, (int, np.integer)) and 0 <= speed_steps <= mesh.n_w - 2):
             raise InputError(f"speed_steps {speed_steps!r}: expected 0 (the thesis's ON2ON) to {mesh.n_w - 2} "
                              f"engine-speed nodes per step")
-        if speed_steps and interpolation == "soc+omega":
+        if speed_steps and variant.interpolation == "soc+omega":
             raise InputError("interpolation 'soc+omega' with a steered engine speed: a steered step lands on an "
                              "engine-speed node, so there is nothing to interpolate in engine speed; use 'soc'")
-        self.interpolation = interpolation
+        self.variant = variant
         self.params = params
         self.cycle = cycle
         self.mesh = mesh
-        self.speed_steps = int(speed_steps)
-        self.trace_miss = bool(trace_miss)
-        opts = THESIS.options() if options is None else options
-        self.options = replace(opts, steer=self.speed_steps > 0, trace_miss=self.trace_miss)
+        self.options = variant.options()
         self.outer_grid = omega_mesh(params, mesh)
         self.inner_grid = soc_mesh(params, mesh)
         self.trq_vec = torque_mesh(mesh)
@@ -231,6 +233,21 @@ class PHEVProblem:
         self._grade = cycle.grade if cycle.grade is not None and np.any(cycle.grade) else None
         self._chunk = None
         self._rows: OrderedDict = OrderedDict()     # mechanical_row's recent rows
+
+    @property
+    def interpolation(self) -> str:
+        """How the cost-to-go is read at a next state (the variant's)."""
+        return self.variant.interpolation
+
+    @property
+    def speed_steps(self) -> int:
+        """0: the thesis's drifting engine speed; ``D > 0``: steered by up to D nodes (the variant's)."""
+        return int(self.variant.speed_steps)
+
+    @property
+    def trace_miss(self) -> bool:
+        """Trace miss allowed where the powertrain cannot deliver (the variant's)."""
+        return bool(self.variant.trace_miss)
 
     def step_cost(self, fuel_g, miss_J):
         """A step's cost (gal): its fuel, plus the trace-miss charge on wheel energy not delivered."""
@@ -429,16 +446,17 @@ class PHEVProblem:
         meta = {
             "params_sha256": self.params.sha256, "cycle": self.cycle.name, "cycle_sha": speed_hash,
             "dt": self.dt, "mesh": [self.mesh.n_w, self.mesh.n_s, self.mesh.n_T],
-            "options": repr(self.options), "code_version": CODE_VERSION,
+            "options": repr(self.options),
+            # the code the numbers depend on, by content (model, dp, ddp): a fix there is a new key
+            "source_sha": solution_source_hash(),
         }
-        if self._grade is not None:     # absent on a flat road, so the flat cycles' cache keys stay
+        if self._grade is not None:     # absent on a flat road
             meta["grade_sha"] = hashlib.sha256(np.ascontiguousarray(self._grade).tobytes()).hexdigest()[:16]
-        if self.speed_steps:        # absent for the thesis's formulation, so its cache keys stay
+        if self.speed_steps:        # absent for the thesis's formulation
             meta["speed_steps"] = self.speed_steps
         if self.trace_miss:
             meta["trace_miss"] = True
-        if self.level_set:          # absent for "nearest", so the thesis's cache keys stay
+        if self.level_set:          # absent for "nearest"
             meta["interpolation"] = self.interpolation
-            meta["level_set_version"] = LEVEL_SET_VERSION
         return meta
 

@@ -26,12 +26,13 @@ import pandas as pd
 from ddp import Solution
 
 from ..dp.controller import Controller, input_command, state_nodes
-from ..dp.forward import forward_pass, no_path_reasons
-from ..dp.policy import forward_interpolated
+from ..dp.forward import no_path_reasons, predict
 from ..dp.problem import PHEVProblem
+from ..dp.variants import Variant
 from ..fmu.run import FmuRunner
 from ..fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR
 from ..model.battery import pack_energy_between
+from ..model.params import mpg
 from .diagnostics import gap_budget
 
 #: Engine-to-pack efficiency for the charge correction: fuel energy (LHV) to pack chemical energy
@@ -105,26 +106,19 @@ class ReplayResult:
     summary: ReplaySummary
 
 
-def fmu_switches(problem: PHEVProblem) -> dict:
-    """The FMU parameters that make it treat a step as the problem's formulation does: the
+def fmu_switches(formulation: Variant) -> dict:
+    """The FMU parameters that make it treat a step as the formulation (a DDP variant) does: the
     engine-speed command of a steered formulation, M/G2 saturation where trace miss is allowed.
-    Empty for the thesis's formulation (the FMU's defaults)."""
+    Empty for the thesis's formulation (the FMU's defaults). The one map from a variant to the
+    FMU's parameters (the FMU maps them onto its model switches with ``fmu.simulator.fmu_options``)."""
     out = {}
-    if problem.speed_steps:
+    if formulation.speed_steps:
         out["speed_control"] = "command"
-    if problem.trace_miss:
+    if formulation.trace_miss:
         out["trace_miss"] = True
     return out
 
 
-def prediction_of(problem: PHEVProblem, sol: Solution, soc0: float):
-    """The DDP's own forward pass from ``soc0``: on the mesh, or with SOC carried exactly for a
-    level-set problem (one DDP step re-chosen per step)."""
-    if problem.level_set:
-        return forward_interpolated(problem, sol, soc0)
-    if sol.feasible is None:
-        raise ValueError("replay: the solution has no per-step feasibility mask; solve with store_feasible=True")
-    return forward_pass(problem, sol, soc0)
 
 
 def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mode: str = "closed",
@@ -134,17 +128,19 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
 
     ``sol`` must carry the feasibility mask of every step (``solve(..., store_feasible=True)``),
     or J and L of every step for a level-set problem. ``prediction`` is the DDP's own forward
-    pass from ``soc0`` (:func:`prediction_of`), if it was computed already. ``progress``: a
-    bar over the steps, with the time left (long drives).
+    pass from ``soc0`` (:func:`phev_cosim.dp.forward.predict`), if it was computed already.
+    ``progress``: a bar over the steps, with the time left (long drives).
     """
     if mode not in ("closed", "open"):
         raise ValueError(f"replay mode: expected 'closed' or 'open', got {mode!r}")
-    ddp_df, ddp_sum = prediction if prediction is not None else prediction_of(problem, sol, soc0)
+    if not problem.level_set and sol.feasible is None:
+        raise ValueError("replay: the solution has no per-step feasibility mask; solve with store_feasible=True")
+    ddp_df, ddp_sum = prediction if prediction is not None else predict(problem, sol, soc0)
     ctl = Controller(problem, sol) if mode == "closed" else None
     cyc, N = problem.cycle, sol.n_steps
     w0, s0 = ddp_sum.omega0, ddp_sum.soc0
     fmu.reset({"soc0": s0, "engine_on0": w0 > 0, "omega_ce0": w0 if w0 > 0 else 0.0, "h": h, "integrator": integrator,
-               **fmu_switches(problem)})
+               **fmu_switches(problem.variant)})
     steer = bool(problem.speed_steps)
     dt = problem.dt / comm_per_step
     rows = []
@@ -159,8 +155,8 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         i_w, i_s = state_nodes(problem, w, s, on)
         reason = ""
         if ctl is None:
-            i_w_cmd = int(problem.outer_grid.snap(ddp_df["omega_ce"].iloc[k]))
-            u = int(ddp_df["input"].iloc[k])
+            # the node the prediction chose its input at (after a fallback not the snapped speed)
+            i_w_cmd, u = int(ddp_df["node_w"].iloc[k]), int(ddp_df["input"].iloc[k])
             engine_cmd, T, w_cmd = input_command(problem, i_w_cmd, u)
         else:
             # the policy's decision at the FMU's own state (phev_cosim.dp.controller)
@@ -200,11 +196,10 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         ddp_soc_final=ddp_sum.soc_final, fmu_soc_final=float(out["soc"]),
         ddp_soc_depletion=ddp_sum.soc_depletion, fmu_soc_depletion=s0 - float(out["soc"]),
         ddp_fuel_gal=ddp_sum.fuel_g * g2gal, fmu_fuel_gal=fmu_fuel * g2gal,
-        ddp_mpg=miles / (ddp_sum.fuel_g * g2gal) if ddp_sum.fuel_g > 0 else float("inf"),
-        fmu_mpg=miles / (fmu_fuel * g2gal) if fmu_fuel > 0 else float("inf"),
+        ddp_mpg=mpg(miles, ddp_sum.fuel_g * g2gal), fmu_mpg=mpg(miles, fmu_fuel * g2gal),
         ddp_pack_energy_kJ=ddp_epack / 1e3, fmu_pack_energy_kJ=fmu_epack / 1e3,
         ddp_cc_fuel_gal=ddp_cc * g2gal, fmu_cc_fuel_gal=fmu_cc * g2gal,
-        ddp_cc_mpg=miles / (ddp_cc * g2gal), fmu_cc_mpg=miles / (fmu_cc * g2gal),
+        ddp_cc_mpg=mpg(miles, ddp_cc * g2gal), fmu_cc_mpg=mpg(miles, fmu_cc * g2gal),
         max_soc_gap=float(np.max(np.abs(ddp_soc - traj["soc"].to_numpy()))),
         ddp_engine_starts=ddp_sum.engine_starts,
         fmu_engine_starts=int(np.sum((eng[1:] != 0) & (eng[:-1] == 0))),

@@ -1,12 +1,13 @@
 """The main job: solve the DDP per variant and SOC mesh, replay its policy through the FMU,
 compare (formulation §9).
 
-Two stages. **Solves** run one after another in this process on every core (numba's threads),
-each from the cache when it is there. **Replays** then run in parallel on the executor (local
-processes or Dask), one task per (variant, mesh): it loads its solution from the cache and
-replays every SOC_0 at ``h`` and, to check the replay's own convergence, at ``2 h``. A replay's
-summary is cached too, keyed by everything it depends on, so a second run replays nothing it
-has already replayed. The report is written by :mod:`phev_cosim.reports.report`.
+One task per (variant, mesh) runs on the executor's workers (local processes or Dask, in
+parallel): it **solves** its mesh with the worker's one numba thread, or loads the solution from
+the cache, then **replays** it from every SOC_0 at ``h`` and, to check the replay's own
+convergence, at ``2 h``. A replay's summary is cached too, keyed by what it depends on
+(:func:`replay_key`), so a second run replays nothing it has already replayed. Each run is a
+:class:`~phev_cosim.validation.results.RunResult`. The report is written by
+:mod:`phev_cosim.reports.report`.
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import copy
 import hashlib
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,17 +26,17 @@ from ..errors import InputError
 from ..fmu.simulator import DEFAULT_H
 from ..io import atomic_write_text, dumps_checked
 from ..model.cycles import DEFAULT_MAX_GAP
+from ..sources import replay_source_hash
 from .cache import read_json_or_none
+from .results import H_CONVERGENCE_FUEL, H_CONVERGENCE_SOC, HCheck, RunResult, all_converged, gap_pct
 
-#: A replay counts as converged in h when halving h (2h -> h) changes SOC depletion by less than
-#: this (absolute) and charge-corrected fuel by less than this (relative).
-H_CONVERGENCE_SOC = 0.002
-H_CONVERGENCE_FUEL = 0.01
+__all__ = ["H_CONVERGENCE_FUEL", "H_CONVERGENCE_SOC", "RunResult", "ValidationConfig", "gaps", "run_validation"]
+
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
-#: bump when a replay's numbers may change without the FMU or the solution changing, or the file
-#: format does (2: summaries carry a checksum, 3: and the gap budget; older ones are left unreachable)
-REPLAY_VERSION = 3
+#: the replay summary's file format, part of its key (2: with a checksum, 3: with the gap budget),
+#: so that a summary of an older format is left unreachable rather than warned about
+REPLAY_FORMAT = 3
 
 
 @dataclass(frozen=True)
@@ -97,7 +98,8 @@ def problem_for(cfg: ValidationConfig, variant: Variant, n_s: int, params=None):
 
 
 def cache_key(problem) -> str:
-    """Parameters, cycle, mesh, model options and code version: what the DDP's answer depends on."""
+    """Parameters, cycle, mesh, formulation and the hash of the code (model, dp, ddp): what the
+    DDP's answer depends on (:meth:`PHEVProblem.metadata`)."""
     return hashlib.sha256(json.dumps(problem.metadata(), sort_keys=True).encode()).hexdigest()[:20]
 
 
@@ -154,9 +156,13 @@ def fmu_for(params, cache_dir: str | Path, log=print) -> Path:
     return cached_fmu(params, cache_dir, log=log)
 
 
-def _replay_key(cfg: ValidationConfig, sol_path: Path, fmu_path: Path, soc0: float, h: float) -> str:
-    blob = json.dumps({"solution": sol_path.name, "fmu": fmu_path.name, "soc0": soc0, "h": h, "mode": cfg.mode,
-                       "version": REPLAY_VERSION}, sort_keys=True)
+def replay_key(cfg: ValidationConfig, sol_path: Path, params_sha256: str, soc0: float, h: float) -> str:
+    """What a replay's summary depends on: its solution (whose name is the solution's key), the
+    vehicle the FMU is built for, the FMU's own files and the replay code (by content,
+    :func:`phev_cosim.sources.replay_source_hash`), the start SOC, ``h`` and the mode. Not the
+    FMU's file name: that hashes every file of the package, reports included."""
+    blob = json.dumps({"solution": Path(sol_path).name, "vehicle": params_sha256, "code": replay_source_hash(),
+                       "soc0": soc0, "h": h, "mode": cfg.mode, "format": REPLAY_FORMAT}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -166,21 +172,22 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
     solution is loaded from ``sol_path`` unless given; ``progress``: a bar over each replay's steps)."""
     from ddp import Solution
 
+    from ..dp.forward import predict
     from ..fmu.run import FmuRunner
-    from .replay import prediction_of, replay
+    from .replay import replay
     t0 = time.perf_counter()
     prob = problem_for(cfg, variant, n_s)
     rows, trajs, fmu = [], {}, None
     keep = n_s in cfg.trajectories_for
     try:
         for soc0 in cfg.soc0s:
-            row = {"variant": variant.name, "soc_points": n_s, "d_soc": prob.d_soc}
+            done = {}                       # h tag -> (summary, seconds, from the cache)
             pred = None                     # the DDP's own forward pass: one for both replays
             for h, tag in ((cfg.h, ""), (2 * cfg.h, "_2h")) if cfg.h_checked(n_s) else ((cfg.h, ""),):
-                key = _replay_key(cfg, Path(sol_path), Path(fmu_path), soc0, h)
+                key = replay_key(cfg, sol_path, prob.params.sha256, soc0, h)
                 cached = read_json_or_none(Path(cfg.cache_dir) / "replays" / f"{key}.json", log=log, need=("summary",))
                 if cached is not None and not (keep and not tag and "trajectory" not in cached):
-                    summary, replay_s, traj = cached["summary"], 0.0, cached.get("trajectory")
+                    summary, replay_s, traj, hit = cached["summary"], 0.0, cached.get("trajectory"), True
                 else:
                     if sol is None:
                         sol = Solution.load(sol_path, expect=prob.metadata())
@@ -188,29 +195,20 @@ def _replays(cfg: ValidationConfig, variant: Variant, n_s: int, sol_path: str, f
                         fmu = FmuRunner(fmu_path)
                     t1 = time.perf_counter()
                     if pred is None:
-                        pred = prediction_of(prob, sol, soc0)
+                        pred = predict(prob, sol, soc0)
                     r = replay(prob, sol, fmu, soc0, cfg.mode, h, prediction=pred, progress=progress)
-                    replay_s = time.perf_counter() - t1
+                    replay_s, hit = time.perf_counter() - t1, False
                     summary = r.summary.to_dict()
                     traj = {"fmu": r.trajectory.to_dict("list"), "ddp": r.ddp.to_dict("list")} if keep and not tag else None
                     atomic_write_text(Path(cfg.cache_dir) / "replays" / f"{key}.json",
                                       dumps_checked({"summary": summary, **({"trajectory": traj} if traj else {})},
                                                     default=_jsonable))
-                if tag:
-                    row.update({"fmu_soc_depletion_2h": summary["fmu_soc_depletion"],
-                                "fmu_cc_fuel_gal_2h": summary["fmu_cc_fuel_gal"], "replay_2h_s": replay_s})
-                else:
-                    row.update({**summary, "replay_s": replay_s, "replay_cached": replay_s == 0.0})
-                    if traj:
-                        trajs[soc0] = {k: pd.DataFrame(v) for k, v in traj.items()}
-            if "fmu_soc_depletion_2h" in row:
-                d_soc = abs(row["fmu_soc_depletion_2h"] - row["fmu_soc_depletion"])
-                d_fuel = abs(row["fmu_cc_fuel_gal_2h"] / row["fmu_cc_fuel_gal"] - 1)
-                row.update({"h_change_soc": d_soc, "h_change_cc_fuel": d_fuel,
-                            "h_converged": bool(d_soc < H_CONVERGENCE_SOC and d_fuel < H_CONVERGENCE_FUEL)})
-            else:
-                row.update({"h_change_soc": np.nan, "h_change_cc_fuel": np.nan, "h_converged": None})
-            rows.append(row)
+                done[tag] = (summary, replay_s, hit)
+                if traj and not tag:
+                    trajs[soc0] = {k: pd.DataFrame(v) for k, v in traj.items()}
+            summary, replay_s, hit = done[""]
+            check = HCheck.of(summary, done["_2h"][0], done["_2h"][1]) if "_2h" in done else None
+            rows.append(RunResult(variant.name, n_s, prob.d_soc, summary, replay_s, hit, check))
     finally:
         if fmu is not None:
             fmu.close()
@@ -230,8 +228,7 @@ def _mesh_task(task) -> dict:
     t1 = time.perf_counter()
     res = _replays(cfg, variant, n_s, str(solution_path(prob, cfg.cache_dir)), fmu_path, sol=sol, log=warnings.append,
                    progress=bars)
-    for r in res["rows"]:
-        r.update({"solve_s": sol.meta["seconds_total"], "solve_cached": cached})
+    res["rows"] = [replace(r, solve_s=sol.meta["seconds_total"], solve_cached=cached) for r in res["rows"]]
     res.update({"solve_wall_s": t1 - t0, "replays_wall_s": time.perf_counter() - t1, "warnings": warnings})
     return res
 
@@ -315,11 +312,11 @@ def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, schedu
         timing.solves_s += res["solve_wall_s"]
         timing.replays_s += res["replays_wall_s"]
         for r in res["rows"]:
-            rows.append(r)
-            timing.replays_cached += bool(r["replay_cached"])
-            timing.replays_run += not r["replay_cached"]
-        timing.solves_cached += bool(res["rows"][0]["solve_cached"])
-        timing.solves_run += not res["rows"][0]["solve_cached"]
+            rows.append(r.to_dict())
+            timing.replays_cached += r.cached
+            timing.replays_run += not r.cached
+        timing.solves_cached += res["rows"][0].solve_cached
+        timing.solves_run += not res["rows"][0].solve_cached
     timing.wall_s = wall
     names = [v.name for v in cfg.variants]
     df = pd.DataFrame(rows)
@@ -332,35 +329,28 @@ def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, schedu
 
 def gaps(df: pd.DataFrame) -> pd.DataFrame:
     """The headline gaps per variant and mesh, in percent: SOC depletion from the highest SOC_0
-    and charge-corrected fuel from the lowest. ``NaN`` where the DDP has no feasible path."""
+    and charge-corrected fuel from the lowest. ``NaN`` where the DDP has no feasible path. The one
+    place they are computed (reports and ``compare`` read them from here)."""
     out = []
     for (variant, n), g in df.groupby(["variant", "soc_points"], sort=False):
         hi = g[g["soc0"] == g["soc0"].max()].iloc[0]
         lo = g[g["soc0"] == g["soc0"].min()].iloc[0]
         r = {"variant": variant, "soc_points": n,
              "ddp_depletion": hi["ddp_soc_depletion"], "fmu_depletion": hi["fmu_soc_depletion"],
-             "depletion_gap_pct": 100 * (hi["ddp_soc_depletion"] / hi["fmu_soc_depletion"] - 1),
+             "depletion_gap_pct": gap_pct(hi["ddp_soc_depletion"], hi["fmu_soc_depletion"]),
              "ddp_cc_fuel_gal": lo["ddp_cc_fuel_gal"], "fmu_cc_fuel_gal": lo["fmu_cc_fuel_gal"],
-             "cc_fuel_gap_pct": 100 * (lo["ddp_cc_fuel_gal"] / lo["fmu_cc_fuel_gal"] - 1),
+             "cc_fuel_gap_pct": gap_pct(lo["ddp_cc_fuel_gal"], lo["fmu_cc_fuel_gal"]),
              "ddp_mpg": lo["ddp_mpg"], "fmu_mpg": lo["fmu_mpg"],
              "ddp_feasible": bool(hi["ddp_feasible"] and lo["ddp_feasible"]),
-             "h_converged": _all_converged(g["h_converged"]),
-             "solve_s": float(g["solve_s"].iloc[0]), "solve_cached": bool(g["solve_cached"].iloc[0])}
+             "h_converged": all_converged(g["h_converged"]) if "h_converged" in g else None,
+             "solve_s": float(g["solve_s"].iloc[0]) if "solve_s" in g else float("nan"),
+             "solve_cached": bool(g["solve_cached"].iloc[0]) if "solve_cached" in g else False}
         if not lo["ddp_feasible"]:       # no feasible path (A.1, B.1): no prediction to compare
             r.update({k: float("nan") for k in ("ddp_cc_fuel_gal", "cc_fuel_gap_pct", "ddp_mpg")})
         if not hi["ddp_feasible"]:
             r.update({k: float("nan") for k in ("ddp_depletion", "depletion_gap_pct")})
         out.append(r)
     return pd.DataFrame(out)
-
-
-def _all_converged(values) -> bool | None:
-    """True/False if every replay of the mesh was checked in h (and all/any converged), None if
-    none was checked."""
-    checked = [v for v in values if v is not None and not (isinstance(v, float) and np.isnan(v))]
-    if not checked:
-        return None
-    return bool(all(checked))
 
 
 def config_dict(cfg: ValidationConfig) -> dict:
