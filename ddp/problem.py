@@ -100,16 +100,6 @@ class SeparableProblem(Protocol):
         """Level at the last sample per state (``<= 0``: feasible), shape ``(n1 * n2,)``."""
         ...
 
-    # -- optional -------------------------------------------------------------------------------
-    # inner_shift_bounds(aux (n1, n_u, n_aux), tab) -> (dlo, dhi), each (n1, n_u): bounds of
-    # ``x2_next - x2`` for each (outer node, input) over every inner node whose transition is
-    # possible (``ok``). With them (and a uniform inner grid) the numba kernels bound a state's
-    # total by the part of the next row it can reach, not the whole row: the same result, fewer
-    # evaluations. check_problem checks that they hold.
-    # inner_level_floor() -> (n2,): with level_set, a level that no input can go below at each
-    # inner node (``g >= floor``, e.g. a state already outside its limits); it lets the kernel
-    # leave such a node once an input has reached it.
-
 
 class ProblemError(ValueError):
     """A problem does not meet the :class:`SeparableProblem` contract; the message says where."""
@@ -172,23 +162,8 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                 raise ProblemError(f"inner_numpy and inner_numba disagree at step {k}, node {i1}, input {u}, "
                                    f"inner node {bad}: {x_np[bad]!r}/{bool(ok_np[bad])} against "
                                    f"{x_nb[bad]!r}/{bool(ok_nb[bad])}")
-            shift = getattr(problem, "inner_shift_bounds", None)
-            if shift is not None:
-                dlo, dhi = shift(np.asarray(st.aux, dtype=np.float64), tab)
-                if np.shape(dlo) != (n1, nu) or np.shape(dhi) != (n1, nu):
-                    raise ProblemError(f"problem.inner_shift_bounds at step {k}: expected two arrays of shape {(n1, nu)}")
-                ok_np = np.asarray(ok_np, bool)
-                d = np.asarray(x_np) - x2
-                if (ok_np & ((d < dlo[i1, u]) | (d > dhi[i1, u]))).any():
-                    bad = int(np.flatnonzero(ok_np & ((d < dlo[i1, u]) | (d > dhi[i1, u])))[0])
-                    raise ProblemError(f"problem.inner_shift_bounds at step {k}, node {i1}, input {u}: the step "
-                                       f"{d[bad]!r} at inner node {bad} is outside [{dlo[i1, u]!r}, {dhi[i1, u]!r}]")
             if level:
                 x_np, ok_np, g_np = problem.inner_numpy_level(aux[None, :], x2, tab)
-                fl = getattr(problem, "inner_level_floor", None)
-                if fl is not None and (np.asarray(g_np) < np.asarray(fl())).any():
-                    raise ProblemError(f"problem.inner_level_floor: above inner_numpy_level's g at step {k}, "
-                                       f"node {i1}, input {u}")
                 x_nb, ok_nb, g_nb = np.empty(n2), np.empty(n2, np.bool_), np.empty(n2)
                 problem.inner_numba_level(aux, x2, np.ascontiguousarray(tab.T), 0, n2, x_nb, ok_nb, g_nb)
                 if not (np.array_equal(x_np, x_nb) and np.array_equal(np.asarray(ok_np, bool), ok_nb)

@@ -23,11 +23,6 @@ def _rss_peak_bytes() -> int:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
-def _inner_shift(problem, stage, tab):
-    """The problem's bounds of each input's inner step at this stage (an optional hook of
-    :class:`~ddp.problem.SeparableProblem`), or None."""
-    hook = getattr(problem, "inner_shift_bounds", None)
-    return None if hook is None else hook(stage.aux, tab)
 def storage_bytes(problem: SeparableProblem, store_all_c2g: bool = False, store_feasible: bool = False) -> int:
     """Bytes of a solve's per-step storage (what :func:`solve` holds in memory, or streams):
     the policy, and as asked J (float32) and L (16-bit) of ``n_steps + 1`` steps and the
@@ -105,8 +100,6 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         if level.shape != (n_states,):
             raise ValueError(f"terminal_level: expected shape {(n_states,)}, got {level.shape}")
         out_L = np.empty(n_states, np.float64)
-        hook = getattr(problem, "inner_level_floor", None)
-        level_floor = None if hook is None else np.asarray(hook(), dtype=np.float64)
         level_all = StepStore(N + 1, n1, n2, "level16", folder / "level.npy" if stream else None) \
             if store_all_c2g else None
         if level_all is not None:
@@ -138,8 +131,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             else:
                 from .engines.numba_engine import step_numba_level
                 evaluated += step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
-                                              out, out_L, pol_k, shift=_inner_shift(problem, stage, tab),
-                                              floor=level_floor)
+                                              out, out_L, pol_k)
             level, out_L = out_L, level
         elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):
@@ -147,8 +139,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
                 step_numpy(stage, problem.inner_grid, problem.inner_numpy, tab, c2g, penalty, lo, hi, out, pol_k)
         else:
             from .engines.numba_engine import step_numba
-            evaluated += step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k,
-                                    shift=_inner_shift(problem, stage, tab))
+            evaluated += step_numba(stage, problem.inner_grid, problem.inner_numba, tab, c2g, penalty, out, pol_k)
         tc = time.perf_counter()
         t_stage += tb - ta
         t_kernel += tc - tb

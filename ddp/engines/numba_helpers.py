@@ -68,63 +68,7 @@ def _deal_py(n, nt):
     return out
 
 
-def _range_table_py(values, n2, out, log2):
-    """Sparse table of range minima over each row of ``n2`` values of flat ``values``:
-    ``out[r, k, i] = min(values[r n2 + i .. r n2 + i + 2**k - 1])``; ``log2[m]`` = floor(log2 m).
-    A query over any run of a row is then two reads (:func:`range_min`)."""
-    n1 = values.shape[0] // n2
-    K = out.shape[1]
-    log2[0] = 0
-    log2[1] = 0
-    for m in range(2, n2 + 1):
-        log2[m] = log2[m // 2] + 1
-    for r in numba.prange(n1):
-        for i in range(n2):
-            out[r, 0, i] = values[r * n2 + i]
-        for k in range(1, K):
-            h = 1 << (k - 1)
-            for i in range(n2 - (1 << k) + 1):
-                a = out[r, k - 1, i]
-                b = out[r, k - 1, i + h]
-                out[r, k, i] = a if a < b else b
-
-
-def _range_min_py(table, log2, r, a, b):
-    """Least value of row ``r`` over nodes ``a..b`` (inclusive) from :func:`range_table`."""
-    k = log2[b - a + 1]
-    x = table[r, k, a]
-    y = table[r, k, b - (1 << k) + 1]
-    return x if x < y else y
-
-
-def _node_range_py(xi, dlo, dhi, x0, dx, n2):
-    """The inner nodes whose values a next state in ``[xi + dlo, xi + dhi]`` can read on a
-    uniform grid: its bracket's lower node at the lowest to the upper node at the highest,
-    widened by a millionth of a cell for rounding (and the snap to a node within
-    ``SNAP_EPS``)."""
-    ulo = (xi + dlo - x0) / dx - 1e-6
-    uhi = (xi + dhi - x0) / dx + 1e-6
-    if not (ulo > 0.0):
-        a = 0
-    elif ulo > n2 - 1.0:
-        a = n2 - 1
-    else:
-        a = int(math.floor(ulo))
-    if not (uhi < n2 - 1.0):
-        b = n2 - 1
-    elif uhi < 0.0:
-        b = 1 if n2 > 1 else 0
-    else:
-        b = int(math.floor(uhi)) + 1
-    if a > b:
-        a = b
-    return a, b
-
-
 snap_sorted = numba.njit(inline="always", cache=True)(_snap_sorted_py)
-range_table = numba.njit(parallel=True, cache=True)(_range_table_py)
-range_min = numba.njit(inline="always", cache=True)(_range_min_py)
-node_range = numba.njit(inline="always", cache=True)(_node_range_py)
 deal = numba.njit(cache=True)(_deal_py)
 weights = numba.njit(inline="always", cache=True)(_weights_py)
 lin = numba.njit(inline="always", cache=True)(lin_scalar)

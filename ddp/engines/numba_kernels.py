@@ -14,9 +14,6 @@ import numpy as np
 
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
-from .numba_helpers import node_range as _node_range
-from .numba_helpers import range_min as _range_min
-from .numba_helpers import range_table as _range_table
 from .numba_helpers import snap_sorted as _snap_sorted
 from .numba_helpers import weights as _weights
 
@@ -24,11 +21,10 @@ from .numba_helpers import weights as _weights
 inner_row = None
 inner_level = None
 
-__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_deal", "_lin", "_node_range", "_range_min",
-           "_range_table", "_snap_sorted", "_weights"]
+__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_deal", "_lin", "_snap_sorted", "_weights"]
 
 
-def nearest_kernel(cost, feas, valid, next1, aux, dlo, dhi, local, x2vals, tab, c2g_next, penalty,
+def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
            uniform, x0, dx, nt, out_c2g, out_pol, out_evals):
     """One nearest-node backward step over all states (next states snapped to the nearest node).
 
@@ -46,14 +42,6 @@ def nearest_kernel(cost, feas, valid, next1, aux, dlo, dhi, local, x2vals, tab, 
     total so far is at least ``lb[u]``: no other node can change. Once no node is left, the
     remaining inputs cannot change anything. Comparisons are lexicographic in (total, input
     index), so the result is the in-order arg-min with ties to the lowest input, exactly.
-
-    **Local bounds** (``local``, a uniform inner grid): where the problem bounds each input's
-    inner step, ``dlo <= x2_next - x2 <= dhi`` at every inner node where the transition is
-    possible, a node can reach only a run of the next row, and its total is at least the step
-    cost plus that run's least cost-to-go (a range-minimum table makes that two reads; a node
-    whose transition is impossible pays the penalty over the row's least). Within the runs that
-    the row bound leaves open, an input is evaluated only on the nodes whose local bound does
-    not exceed their best: the same result, fewer evaluations.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -61,13 +49,6 @@ def nearest_kernel(cost, feas, valid, next1, aux, dlo, dhi, local, x2vals, tab, 
     rowmin = np.empty(n1n)
     for r in numba.prange(n1n):
         rowmin[r] = c2g_next[r * n2:(r + 1) * n2].min()
-    K = 1
-    while (1 << K) <= n2:
-        K += 1
-    log2 = np.empty(n2 + 1, np.int64)
-    table = np.empty((n1n if local else 1, K, n2))
-    if local:
-        _range_table(c2g_next, n2, table, log2)
     # the work per outer node varies a lot (whole ranges of engine speed are infeasible);
     # prange hands each of the ``nt`` threads a contiguous block, so deal the nodes out round-robin
     deal = _deal(n1, nt)
@@ -124,66 +105,36 @@ def nearest_kernel(cost, feas, valid, next1, aux, dlo, dhi, local, x2vals, tab, 
                 continue
             c = cost[i1, u]
             f = feas[i1, u]
-            r1 = next1[i1, u]
-            row = r1 * n2
+            row = next1[i1, u] * n2
             au = aux[i1, u]
-            base_u = c + (0.0 if f else penalty)
-            worst = (c + penalty) + rowmin[r1]   # a node whose transition is impossible
-            ulo, uhi = dlo[i1, u], dhi[i1, u]
             for s in range(nseg):
-                a0 = seg_a[s]
-                b0 = seg_b[s]
-                a = a0
-                while a < b0:
-                    if local:
-                        # the next run of nodes that this input may still change
-                        while a < b0:
-                            ja, jb = _node_range(x2vals[a], ulo, uhi, x0, dx, n2)
-                            lbi = base_u + _range_min(table, log2, r1, ja, jb)
-                            if worst < lbi:
-                                lbi = worst
-                            if best[a] >= lbi:
-                                break
-                            a += 1
-                        if a == b0:
-                            break
-                        b = a + 1
-                        while b < b0:
-                            ja, jb = _node_range(x2vals[b], ulo, uhi, x0, dx, n2)
-                            lbi = base_u + _range_min(table, log2, r1, ja, jb)
-                            if worst < lbi:
-                                lbi = worst
-                            if best[b] < lbi:
-                                break
-                            b += 1
-                    else:
-                        b = b0
-                    inner_row(au, x2vals, tab, a, b, x2n, ok)
-                    evals += b - a
-                    # snap, exactly as ddp.grid.Grid.snap
-                    if uniform:
-                        for i2 in range(a, b):
-                            t = math.floor((x2n[i2] - x0) / dx + 0.5)
-                            jj[i2] = 0 if not (t > 0) else (n2 - 1 if t > n2 - 1 else int(t))
-                    else:
-                        for i2 in range(a, b):
-                            jj[i2] = _snap_sorted(x2vals, x2n[i2])
-                    cf = c + 0.0
-                    cp = c + penalty
+                a = seg_a[s]
+                b = seg_b[s]
+                inner_row(au, x2vals, tab, a, b, x2n, ok)
+                evals += b - a
+                # snap, exactly as ddp.grid.Grid.snap
+                if uniform:
                     for i2 in range(a, b):
-                        tot = (cf if (f and ok[i2]) else cp) + c2g_next[row + jj[i2]]
-                        bi = best[i2]
-                        take = (tot < bi) | ((tot == bi) & (u < arg[i2]))
-                        best[i2] = tot if take else bi
-                        arg[i2] = u if take else arg[i2]
-                    a = b
+                        t = math.floor((x2n[i2] - x0) / dx + 0.5)
+                        jj[i2] = 0 if not (t > 0) else (n2 - 1 if t > n2 - 1 else int(t))
+                else:
+                    for i2 in range(a, b):
+                        jj[i2] = _snap_sorted(x2vals, x2n[i2])
+                cf = c + 0.0
+                cp = c + penalty
+                for i2 in range(a, b):
+                    tot = (cf if (f and ok[i2]) else cp) + c2g_next[row + jj[i2]]
+                    bi = best[i2]
+                    take = (tot < bi) | ((tot == bi) & (u < arg[i2]))
+                    best[i2] = tot if take else bi
+                    arg[i2] = u if take else arg[i2]
         for i2 in range(n2):
             out_c2g[base + i2] = best[i2]
             out_pol[base + i2] = arg[i2]
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local, floor2, x2vals, tab, J_next, L_next,
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
            uniform, x0, dx, nt, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
@@ -201,11 +152,6 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
     give a feasible level come first by ``LJ``, then the others by ``LL``; each is evaluated on
     the nodes it may still change, and comparisons are lexicographic with the input index, so
     the result equals the in-order choice of :func:`ddp.interp.better`, ties to the lowest input.
-    With ``local``, as in :func:`nearest_kernel`, the same two bounds are taken per node over
-    the run of the next row(s) it can reach, with the row's margin, the level bound also at
-    least ``floor2`` (a level no input can go below at that inner node: a state already outside
-    its limits), and an input is evaluated only on the nodes it may still change, ties to the
-    lower input included: a node whose level is its floor is then left after a few inputs.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -213,8 +159,6 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
     # least finite level and cost-to-go of each next outer row, minus a rounding margin
     lmin = np.empty(n1n)
     jmin = np.empty(n1n)
-    marL = np.empty(n1n)
-    marJ = np.empty(n1n)
     for r in numba.prange(n1n):
         ml, mj, al, aj = np.inf, np.inf, 0.0, 0.0
         for i in range(r * n2, (r + 1) * n2):
@@ -225,19 +169,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
             if jv < np.inf:
                 mj = min(mj, jv)
                 aj = max(aj, abs(jv))
-        marL[r] = 1e-13 * (al + 1.0)
-        marJ[r] = 1e-13 * (aj + 1.0)
-        lmin[r] = ml - marL[r]
-        jmin[r] = mj - marJ[r]
-    K = 1
-    while (1 << K) <= n2:
-        K += 1
-    log2 = np.empty(n2 + 1, np.int64)
-    tL = np.empty((n1n if local else 1, K, n2))
-    tJ = np.empty((n1n if local else 1, K, n2))
-    if local:
-        _range_table(L_next, n2, tL, log2)
-        _range_table(J_next, n2, tJ, log2)
+        lmin[r] = ml - 1e-13 * (al + 1.0)
+        jmin[r] = mj - 1e-13 * (aj + 1.0)
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
@@ -302,94 +235,50 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, dlo, dhi, local
             if nseg == 0:
                 break                         # the open sets only shrink: nothing can change
             c = cost[i1, u]
-            r1 = next1[i1, u]
-            row = r1 * n2
+            row = next1[i1, u] * n2
             w1 = next1_w[i1, u]
             g1 = level1[i1, u]
-            ulo, uhi = dlo[i1, u], dhi[i1, u]
             for s in range(nseg):
-                a0 = seg_a[s]
-                b0 = seg_b[s]
-                a = a0
-                while a < b0:
-                    if local:
-                        # the next run of nodes that this input may still change
-                        while a < b0:
-                            ja, jb = _node_range(x2vals[a], ulo, uhi, x0, dx, n2)
-                            mL = _range_min(tL, log2, r1, ja, jb) - marL[r1]
-                            mJ = _range_min(tJ, log2, r1, ja, jb) - marJ[r1]
-                            if w1 > 0.0:
-                                mL = min(mL, _range_min(tL, log2, r1 + 1, ja, jb) - marL[r1 + 1])
-                                mJ = min(mJ, _range_min(tJ, log2, r1 + 1, ja, jb) - marJ[r1 + 1])
-                            lli = g1 if g1 > mL else mL
-                            lli = lli if lli > floor2[a] else floor2[a]
-                            lji = c + mJ
-                            if bl[a] > 0.0:
-                                if lli < bl[a] or (lli == bl[a] and u < arg[a]):
-                                    break
-                            elif lli <= 0.0 and (lji < bj[a] or (lji == bj[a] and u < arg[a])):
-                                break
-                            a += 1
-                        if a == b0:
-                            break
-                        b = a + 1
-                        while b < b0:
-                            ja, jb = _node_range(x2vals[b], ulo, uhi, x0, dx, n2)
-                            mL = _range_min(tL, log2, r1, ja, jb) - marL[r1]
-                            mJ = _range_min(tJ, log2, r1, ja, jb) - marJ[r1]
-                            if w1 > 0.0:
-                                mL = min(mL, _range_min(tL, log2, r1 + 1, ja, jb) - marL[r1 + 1])
-                                mJ = min(mJ, _range_min(tJ, log2, r1 + 1, ja, jb) - marJ[r1 + 1])
-                            lli = g1 if g1 > mL else mL
-                            lli = lli if lli > floor2[b] else floor2[b]
-                            lji = c + mJ
-                            if bl[b] > 0.0:
-                                if not (lli < bl[b] or (lli == bl[b] and u < arg[b])):
-                                    break
-                            elif not (lli <= 0.0 and (lji < bj[b] or (lji == bj[b] and u < arg[b]))):
-                                break
-                            b += 1
-                    else:
-                        b = b0
-                    inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
-                    evals += b - a
-                    for i2 in range(a, b):
-                        jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
-                    for i2 in range(a, b):
-                        if not ok[i2]:
-                            continue
-                        j = row + jj[i2]
-                        t = tw[i2]
-                        lv = _lin(L_next[j], L_next[j + 1], t)
-                        if w1 > 0.0:
-                            lv = _lin(lv, _lin(L_next[j + n2], L_next[j + n2 + 1], t), w1)
-                        gi = g[i2] if g[i2] > g1 else g1
-                        lc = gi if gi > lv else lv
-                        if lc <= 0.0:
-                            if not (bl[i2] > 0.0):
-                                # both feasible: cost decides, then the lower input
-                                jv = _lin(J_next[j], J_next[j + 1], t)
-                                if w1 > 0.0:
-                                    jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
-                                jc = c + jv
-                                if not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
-                                    continue
-                            else:
-                                jv = _lin(J_next[j], J_next[j + 1], t)
-                                if w1 > 0.0:
-                                    jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
-                                jc = c + jv
-                            bl[i2] = lc
-                            bj[i2] = jc
-                            arg[i2] = u
-                        elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
+                a = seg_a[s]
+                b = seg_b[s]
+                inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
+                evals += b - a
+                for i2 in range(a, b):
+                    jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
+                for i2 in range(a, b):
+                    if not ok[i2]:
+                        continue
+                    j = row + jj[i2]
+                    t = tw[i2]
+                    lv = _lin(L_next[j], L_next[j + 1], t)
+                    if w1 > 0.0:
+                        lv = _lin(lv, _lin(L_next[j + n2], L_next[j + n2 + 1], t), w1)
+                    gi = g[i2] if g[i2] > g1 else g1
+                    lc = gi if gi > lv else lv
+                    if lc <= 0.0:
+                        if not (bl[i2] > 0.0):
+                            # both feasible: cost decides, then the lower input
                             jv = _lin(J_next[j], J_next[j + 1], t)
                             if w1 > 0.0:
                                 jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
-                            bl[i2] = lc
-                            bj[i2] = c + jv
-                            arg[i2] = u
-                    a = b
+                            jc = c + jv
+                            if not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
+                                continue
+                        else:
+                            jv = _lin(J_next[j], J_next[j + 1], t)
+                            if w1 > 0.0:
+                                jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                            jc = c + jv
+                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
+                    elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
+                        jv = _lin(J_next[j], J_next[j + 1], t)
+                        if w1 > 0.0:
+                            jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                        bl[i2] = lc
+                        bj[i2] = c + jv
+                        arg[i2] = u
         for i2 in range(n2):
             out_J[base + i2] = bj[i2]
             out_L[base + i2] = bl[i2]

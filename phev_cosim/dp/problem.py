@@ -134,36 +134,6 @@ def _pack_next(aux, soc, tab):
     return nxt, deliv, lo, hi
 
 
-def inner_shift_bounds(aux, tab) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds ``(dlo, dhi)`` of ``SOC_next - SOC`` per (engine-speed node, input) over every SOC
-    node where the power is deliverable (the optional ``ddp`` hook that lets its kernels bound a
-    node's total by the part of the next row it can reach).
-
-    The pack current of a fixed power is monotone in ``V_oc`` (falling for a discharge, rising
-    for a charge) and rising in ``R`` (formulation §5), so its extremes over the SOC nodes lie at
-    the corners of the box of their ``V_oc`` and ``R``; where a corner cannot deliver the power,
-    the current is at most ``V_oc / 2R``. A forced start drop caps the step at ``-drop``. The
-    bounds are widened by far more than the rounding of the pack's arithmetic.
-    """
-    P, drop = aux[..., 0], aux[..., 1]
-    voc, rdis, rch, dtq = tab[:, 0], tab[:, 1], tab[:, 2], float(tab[0, 3])
-    vmin, vmax = float(voc.min()), float(voc.max())
-    dis = P > 0
-    r_lo = np.where(dis, rdis.min(), rch.min())
-    r_hi = np.where(dis, rdis.max(), rch.max())
-    with np.errstate(invalid="ignore", divide="ignore"):
-        i_lo = pack_current(np.where(dis, vmax, vmin), r_lo, P)
-        i_hi = pack_current(np.where(dis, vmin, vmax), r_hi, P)
-        i_hi = np.where(np.isnan(i_hi), vmax / (2.0 * r_lo), i_hi)
-        i_lo = np.where(np.isnan(i_lo), 0.0, i_lo)
-    dlo, dhi = -i_hi * dtq, -i_lo * dtq
-    dropped = drop > 0
-    dlo = np.where(dropped, np.minimum(dlo, -drop), dlo)
-    dhi = np.where(dropped, np.minimum(dhi, -drop), dhi)
-    pad = 1e-12 + 1e-9 * np.maximum(np.abs(dlo), np.abs(dhi))
-    return dlo - pad, dhi + pad
-
-
 def inner_numpy(aux, soc, tab):
     """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``pack_row``)."""
     nxt, deliv, lo, hi = _pack_next(aux, soc, tab)
@@ -262,7 +232,6 @@ class PHEVProblem:
 
     # -- ddp.SeparableProblem --------------------------------------------------------------
     inner_numpy = staticmethod(inner_numpy)
-    inner_shift_bounds = staticmethod(inner_shift_bounds)
 
     @property
     def level_set(self) -> bool:
@@ -295,13 +264,6 @@ class PHEVProblem:
     def inner_numba_level(self):
         from .pack_kernels import pack_level
         return pack_level
-
-    def inner_level_floor(self) -> np.ndarray:
-        """A level no input goes below at each SOC node (the ``ddp`` hook): its own SOC-limit
-        violation, which the pack's level ``g`` includes whatever the input."""
-        b = self.params.battery
-        s = self.inner_grid.values
-        return np.maximum(b.SOC_min - s, s - b.SOC_max)
 
     def terminal_level(self) -> np.ndarray:
         """Level at the last sample (:mod:`ddp.interp`): the SOC-limit violation of each node."""
