@@ -50,13 +50,13 @@ def test_road_load_on_a_ramp_by_hand(params):
 def test_flat_road_is_bit_identical(params, udds):
     """A grade of 0 takes the flat arithmetic: no change to any number of any step."""
     cyc = udds.window(0, 300)
-    flat = PHEVProblem(params, cyc, MeshSpec(n_s=41), THESIS.options())
+    flat = PHEVProblem(params, cyc, MeshSpec(n_s=41), THESIS)
     zero = PHEVProblem(params, type(cyc)(cyc.name, cyc.speed, cyc.dt, cyc.source, np.zeros(cyc.n_samples)),
-                       MeshSpec(n_s=41), THESIS.options())
+                       MeshSpec(n_s=41), THESIS)
     # a graded cycle whose grade is 0 on the first half: those steps are the flat ones exactly
     g = np.where(np.arange(cyc.n_samples) < 150, 0.0, 0.03)
     half = PHEVProblem(params, type(cyc)(cyc.name, cyc.speed, cyc.dt, cyc.source, g), MeshSpec(n_s=41),
-                       THESIS.options())
+                       THESIS)
     ks = np.arange(150)
     a, b, c = (p._mechanical_tables(ks) for p in (flat, zero, half))
     for name in a:

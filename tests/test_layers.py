@@ -16,12 +16,13 @@ ALLOWED = {
     "model": set(),
     "dp": {"model"},
     "fmu": {"model"},
-    "validation": {"model", "dp", "fmu"},
-    "reports": {"model", "dp", "fmu", "validation"},
-    "cli": {"model", "dp", "fmu", "validation", "reports"},
+    "control": {"model", "dp", "fmu"},
+    "validation": {"model", "dp", "fmu", "control"},
+    "reports": {"model", "dp", "fmu", "control", "validation"},
+    "cli": {"model", "dp", "fmu", "control", "validation", "reports"},
 }
 #: modules of the package's top level that every layer may use (they import nothing of it)
-BOTTOM = {"errors", "sources"}
+BOTTOM = {"errors", "io", "sources"}
 
 
 def _imported_layers(rel: tuple[str, ...], text: str) -> set[str]:

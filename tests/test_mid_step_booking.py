@@ -6,8 +6,6 @@ transition (its own code path, a scalar Heun integration over the step): booked 
 start-of-step engine speed the DDP misses the energy a stop gives back several times over; at the
 mid-step speed it is within a few percent.
 """
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -24,8 +22,10 @@ VIOLATION_S = 2.0
 
 
 def _steered(variant):
-    """The model switches of a steered variant's DDP problem."""
-    return replace(variant.options(), steer=True, trace_miss=variant.trace_miss)
+    """The model switches of a steered variant's DDP problem (the variant's own options)."""
+    o = variant.options()
+    assert o.steer and o.trace_miss == variant.trace_miss
+    return o
 
 
 def _fmu_step_energy(params, v, a, w0, on_cmd, T, w_cmd=0.0, soc=0.6):
