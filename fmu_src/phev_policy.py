@@ -21,15 +21,15 @@ from phev_cosim.control.supervisor import PlantState, Refused, Supervisor
 from phev_cosim.dp.controller import Command, Controller
 from phev_cosim.fmu.identity import vehicle_id
 from phev_cosim.fmu.simulator import StepError
+from phev_cosim.fmu.slave_access import GuardedAccess
 from phev_cosim.model.params import load_params
 
-_NEUTRAL = {Real: float("nan"), Integer: 0, Boolean: False, String: ""}
 _NO_COMMAND = Command(u=0, node=0, engine_on=False, T_e=float("nan"), omega_cmd=float("nan"), fallback="refused")
 #: the inputs that carry the plant's state (setting one marks the inputs as delivered)
 _STATE_INPUTS = ("soc", "omega_ce", "engine_state", "distance", "plant_vehicle_id")
 
 
-class PhevPolicy(Fmi2Slave):
+class PhevPolicy(GuardedAccess, Fmi2Slave):
     author = "phev-cosim"
     description = "The DDP's optimal supervisor of the power-split PHEV: engine commands and drive cycle for PhevPowertrain"
     # the stop time is the cycle's duration, written in by the build
@@ -116,63 +116,10 @@ class PhevPolicy(Fmi2Slave):
     def _refuse(self, what: str) -> None:
         self.log(what, Fmi2Status.error, "logStatusError")
 
-    # -- value access: never raise into the C layer --------------------------------------------
-    def _get(self, kind, vrs):
-        out = []
-        for vr in vrs:
-            var = self.vars.get(vr)
-            if not isinstance(var, kind):
-                self._refuse(f"get{kind.__name__}: value reference {vr} is not a {kind.__name__} variable "
-                             f"of this FMU; returned {_NEUTRAL[kind]!r}")
-                out.append(_NEUTRAL[kind])
-                continue
-            try:
-                out.append(var.getter())
-            except Exception as e:  # noqa: BLE001 - a decision that fails is reported, not raised into the host
-                self._refuse(f"get{kind.__name__}: {var.name} could not be computed ({type(e).__name__}: {e}); "
-                             f"returned {_NEUTRAL[kind]!r}")
-                out.append(_NEUTRAL[kind])
-        return out
-
-    def _set(self, kind, vrs, values):
-        for vr, value in zip(vrs, values):
-            var = self.vars.get(vr)
-            if not isinstance(var, kind):
-                self._refuse(f"set{kind.__name__}: value reference {vr} is not a {kind.__name__} variable of this FMU; "
-                             f"ignored")
-            elif var.setter is None or var.causality == Fmi2Causality.output:
-                self._refuse(f"set{kind.__name__}: {var.name} is an output and cannot be set; ignored")
-            elif vr in self._fixed and self._phase not in ("instantiated", "initialization"):
-                self._refuse(f"set{kind.__name__}: {var.name} is a fixed parameter and cannot change after "
-                             f"initialization; ignored (value {value!r})")
-            else:
-                var.setter(value)
-                if vr in self._state_vrs:
-                    self._fresh = True
-
-    def get_real(self, vrs):
-        return self._get(Real, vrs)
-
-    def get_integer(self, vrs):
-        return self._get(Integer, vrs)
-
-    def get_boolean(self, vrs):
-        return self._get(Boolean, vrs)
-
-    def get_string(self, vrs):
-        return self._get(String, vrs)
-
-    def set_real(self, vrs, values):
-        self._set(Real, vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._set(Integer, vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self._set(Boolean, vrs, values)
-
-    def set_string(self, vrs, values):
-        self._set(String, vrs, values)
+    # -- value access (GuardedAccess): a new plant state marks the inputs fresh -----------------
+    def _after_set(self, vr: int) -> None:
+        if vr in self._state_vrs:
+            self._fresh = True
 
     # -- the FMI phases ---------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

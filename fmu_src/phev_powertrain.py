@@ -25,10 +25,10 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from phev_cosim.fmu.identity import vehicle_id
 from phev_cosim.fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR, PowertrainSimulator, StateError, StepError
+from phev_cosim.fmu.slave_access import GuardedAccess
 from phev_cosim.model.params import load_params
 from phev_cosim.model.powertrain import CONSTRAINTS
 
-_NEUTRAL = {Real: float("nan"), Integer: 0, Boolean: False, String: ""}
 #: the longest communication step accepted (s): a longer one is refused, not run for minutes
 MAX_STEP = 3600.0
 #: the key a state that could not be read carries instead of the FMU's variables
@@ -36,7 +36,7 @@ _UNREADABLE = "_unreadable_state"
 _PHASES = ("instantiated", "initialization", "stepping", "terminated", "failed")
 
 
-class PhevPowertrain(Fmi2Slave):
+class PhevPowertrain(GuardedAccess, Fmi2Slave):
     author = "phev-cosim"
     description = "Power-split PHEV powertrain (Prius-like), thesis equations in continuous time"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=1369.0, step_size=1.0)
@@ -223,57 +223,6 @@ class PhevPowertrain(Fmi2Slave):
     def _refuse(self, what: str) -> None:
         self.log(what, Fmi2Status.error, "logStatusError")
 
-    # -- value access: never raise into the C layer --------------------------------------------
-    def _get(self, kind, vrs):
-        out = []
-        for vr in vrs:
-            var = self.vars.get(vr)
-            if not isinstance(var, kind):
-                self._refuse(f"get{kind.__name__}: value reference {vr} is not a {kind.__name__} variable "
-                             f"of this FMU; returned {_NEUTRAL[kind]!r}")
-                out.append(_NEUTRAL[kind])
-            else:
-                out.append(kind_cast(kind, var.getter()))
-        return out
-
-    def _set(self, kind, vrs, values):
-        for vr, value in zip(vrs, values):
-            var = self.vars.get(vr)
-            if not isinstance(var, kind):
-                self._refuse(f"set{kind.__name__}: value reference {vr} is not a {kind.__name__} variable of this FMU; "
-                             f"ignored")
-            elif var.setter is None:
-                self._refuse(f"set{kind.__name__}: {var.name} is an output and cannot be set; ignored")
-            elif vr in self._fixed and self._phase not in ("instantiated", "initialization"):
-                self._refuse(f"set{kind.__name__}: {var.name} is a fixed parameter and cannot change after "
-                             f"initialization; ignored (value {value!r})")
-            else:
-                var.setter(value)
-
-    def get_real(self, vrs):
-        return self._get(Real, vrs)
-
-    def get_integer(self, vrs):
-        return self._get(Integer, vrs)
-
-    def get_boolean(self, vrs):
-        return self._get(Boolean, vrs)
-
-    def get_string(self, vrs):
-        return self._get(String, vrs)
-
-    def set_real(self, vrs, values):
-        self._set(Real, vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._set(Integer, vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self._set(Boolean, vrs, values)
-
-    def set_string(self, vrs, values):
-        self._set(String, vrs, values)
-
     # -- the FMI phases ---------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         if self._phase != "instantiated":
@@ -341,13 +290,3 @@ class PhevPowertrain(Fmi2Slave):
             self._refuse(f"doStep at t = {current_time:g} s failed: {type(e).__name__}: {e}; the FMU stops")
             return False
         return True
-
-
-def kind_cast(kind, value):
-    if kind is Real:
-        return float(value)
-    if kind is Integer:
-        return int(value)
-    if kind is Boolean:
-        return bool(value)
-    return str(value)
