@@ -54,7 +54,8 @@ TERMS = f"""## Terms
   within one SOC mesh step of a limit, engine start, stop, steered engine-speed change, steady;
   a step counts as the first that applies). **Closed loop** is the rest: the DDP's booking of its
   own plan minus its one-step bookings along the FMU's path (the FMU not being where the plan
-  is). **Unattributed**: the total minus all parts (the FMU's own integration of the pack's
+  is; for a nearest-node DDP, whose plan moves on the mesh, it also holds what snapping SOC to the
+  mesh hid). **Unattributed**: the total minus all parts (the FMU's own integration of the pack's
   energy against the exact one the parts use; near zero).
 - **Fallback steps**: replay steps at which the FMU's state had no feasible continuation in the
   DDP, so the input of the nearest node (or engine speed) with one was used (formulation §9).
