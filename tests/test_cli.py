@@ -221,23 +221,27 @@ def test_full_disk_names_the_file_in_one_line(tmp_path, short_csv, mount):
     assert not list(full.iterdir())                                    # no partial file, no temporary
 
 
-def test_ctrl_c_exits_130_with_one_line(tmp_path):
-    """SIGINT to the command's process group (what a terminal's Ctrl-C does) while its two workers
-    solve: exit 130, one line on stderr, no traceback from the parent or the workers."""
+@pytest.mark.parametrize("delay", [0.0, 0.08, 0.15, 0.25])
+def test_ctrl_c_exits_130_with_one_line(tmp_path, delay):
+    """SIGINT to the command's process group (what a terminal's Ctrl-C does) as its two workers
+    start or solve: exit 130, one line on stderr, no traceback or fatal error from the parent or
+    the workers (a worker interrupted while its interpreter started printed both, 6 of 24 tries
+    at delays of 0-0.7 s after the FMU was built)."""
     import os
     import signal
+    import time
     cache = tmp_path / "cache"
     p = subprocess.Popen([sys.executable, "-m", "phev_cosim", "validate", "--cycle", "udds", "--soc-points", "221,241",
                           "--variant", "thesis", "--no-progress", "--cache-dir", str(cache), "--out",
                           str(tmp_path / "out")], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True, start_new_session=True)
     while p.poll() is None and not list(cache.glob("PhevPowertrain_*.fmu")):   # the FMU first, then the solves
-        import time
-        time.sleep(0.05)
+        time.sleep(0.01)
+    time.sleep(delay)
     os.killpg(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=120)
     assert p.returncode == 130, (p.returncode, err)
-    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err and "Fatal" not in err, err
     assert [ln for ln in err.splitlines() if ln.strip()] == [
         "interrupted: nothing was left half-written under a final name (a new run resumes from the cache)"], err
     assert not (tmp_path / "out").exists()

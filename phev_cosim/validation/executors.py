@@ -40,6 +40,9 @@ def _worker_init(threads: int) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
     except ValueError:      # not the main thread (a Dask worker): Dask handles its own
         pass
+    else:
+        # started with SIGINT blocked (run_tasks): one that arrived meanwhile is discarded now
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     import numba
     numba.set_num_threads(threads)
 
@@ -62,14 +65,33 @@ def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: i
         threads = max(1, (os.cpu_count() or 1) // workers)
         ex = ProcessPoolExecutor(workers, mp_context=get_context("spawn"), initializer=_worker_init,
                                  initargs=(threads,))
+        # a Ctrl-C while a worker's interpreter is still starting would abort it with a "Fatal
+        # Python error" or a traceback on the terminal: the workers are started with SIGINT
+        # blocked (they inherit the mask) and ignore it once they run; the parent holds it until
+        # they are started
+        import signal
+        caught: list[int] = []              # a Ctrl-C delivered through another thread is held too
+        held = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+        blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            futs = {ex.submit(fn, t): t for t in tasks}
+            try:
+                futs = {ex.submit(fn, t): t for t in tasks}
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
+                signal.signal(signal.SIGINT, held)
+            if caught:
+                raise KeyboardInterrupt
             for f in as_completed(futs):
                 err = f.exception()
                 yield futs[f], (None if err else f.result()), err
         except BaseException:                # Ctrl-C or a closed generator: stop now, not after every task
-            for proc in list(getattr(ex, "_processes", {}).values()):
-                proc.terminate()
+            # killed, not terminated, and reaped before this process lets go of their pipes: a
+            # worker still reading its start-up data would otherwise print a traceback
+            procs = list(getattr(ex, "_processes", {}).values())
+            for proc in procs:
+                proc.kill()
+            for proc in procs:
+                proc.join(timeout=10)
             ex.shutdown(wait=False, cancel_futures=True)
             raise
         ex.shutdown()
