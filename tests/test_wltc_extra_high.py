@@ -8,10 +8,10 @@ from phev_cosim.dp.variants import VARIANTS
 from phev_cosim.validation.validate import ValidationConfig, gaps, run_validation
 
 #: the target, as stated for the recommended variant (docs/validation.md): SOC depletion from 0.8
-#: and charge-corrected fuel from 0.3 each within 2% of the FMU, FMU violation time outside trace
-#: miss at most 10 s
-GAP_PCT = 2.0
-VIOLATION_S = 10.0
+#: and charge-corrected fuel from 0.3 each within 1% of the FMU, FMU violation time outside trace
+#: miss at most 2 s
+GAP_PCT = 1.0
+VIOLATION_S = 2.0
 
 
 @pytest.fixture(scope="module")
