@@ -143,11 +143,7 @@ class PhevPolicy(GuardedAccess, Fmi2Slave):
         self._phase = "terminated"
 
     def do_step(self, current_time, step_size):
-        if self._phase != "stepping":
-            why = {"instantiated": "before initialization", "initialization": "before exitInitializationMode",
-                   "terminated": "after terminate",
-                   "failed": "after a failed initialization (see the error logged then)"}.get(self._phase, self._phase)
-            self._refuse(f"doStep at t = {current_time:g} s refused: called {why}")
+        if self._refused_step(current_time):
             return False
         now = self._sup.time
         if abs(float(current_time) - now) > 1e-9 * max(1.0, abs(now)):

@@ -259,12 +259,7 @@ class PhevPowertrain(GuardedAccess, Fmi2Slave):
         self._phase = "terminated"
 
     def do_step(self, current_time, step_size):
-        if self._phase != "stepping":
-            why = {"instantiated": "before initialization", "initialization": "before exitInitializationMode",
-                   "terminated": "after terminate",
-                   "failed": "after a failed initialization or step (see the error logged then)"}.get(self._phase,
-                                                                                                        self._phase)
-            self._refuse(f"doStep at t = {current_time:g} s refused: called {why}")
+        if self._refused_step(current_time):
             return False
         if self._state_refused:
             self._refuse(f"doStep at t = {current_time:g} s refused: the last setFMUstate was refused "

@@ -64,9 +64,10 @@ def best_choice(L: np.ndarray, J: np.ndarray, keep: np.ndarray | None = None) ->
     feasible = L <= 0.0
     if feasible.any():
         return int(np.argmin(np.where(feasible, J, np.inf)))
-    tied = L <= L.min()
-    if not np.isfinite(L.min()):
+    least = L.min()
+    if not np.isfinite(least):
         return int(np.argmin(L))
+    tied = L <= least
     if keep is not None and (tied & keep).any():
         tied = tied & keep
     return int(np.argmin(np.where(tied, np.where(np.isnan(J), np.inf, J), np.inf)))

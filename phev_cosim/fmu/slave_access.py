@@ -26,8 +26,23 @@ def kind_cast(kind, value):
     return str(value)
 
 
+#: why a doStep is refused in each phase but "stepping"
+_NOT_STEPPING = {"instantiated": "before initialization", "initialization": "before exitInitializationMode",
+                 "terminated": "after terminate",
+                 "failed": "after a failed initialization or step (see the error logged then)"}
+
+
 class GuardedAccess:
-    """get/set of every FMI variable kind, each refusal logged through ``self._refuse``."""
+    """get/set of every FMI variable kind, each refusal logged through ``self._refuse``; and the
+    refusal of a doStep outside the stepping phase."""
+
+    def _refused_step(self, current_time) -> bool:
+        """True, with the refusal logged, when doStep is called outside the stepping phase."""
+        if self._phase == "stepping":
+            return False
+        why = _NOT_STEPPING.get(self._phase, self._phase)
+        self._refuse(f"doStep at t = {current_time:g} s refused: called {why}")
+        return True
 
     def _after_set(self, vr: int) -> None:
         """Called after an accepted write to value reference ``vr`` (nothing by default)."""

@@ -194,6 +194,12 @@ def road_load(p: Params, v, v_dot, grade=0.0) -> dict[str, np.ndarray]:
     }
 
 
+def sun_speed(p: Params, omega_ce, omega_r2):
+    """M/G1's (sun) speed from the engine's (carrier) and the ring's: the gear kinematics (2.7)."""
+    t = p.transmission
+    return ((t.R + t.S) * omega_ce - t.R * omega_r2) / t.S
+
+
 def _sel(case, a, b, c, d):
     """Pick ``a``..``d`` by case (OFF2OFF, OFF2ON, ON2OFF, ON2ON)."""
     if _scalar(case):          # one instant (the FMU): no array machinery
@@ -259,7 +265,7 @@ def shaft_dynamics(p: Params, case, omega_ce, T_e, omega_r2, omega_r2_dot, T_roa
     case = int(case) if _scalar(case) else np.asarray(case)
     omega_ce = _num(omega_ce)  # OFF2OFF callers pass 0; a start may be under way
     T_e = _where(case == ON2ON, T_e, 0.0)
-    omega_s1 = ((R + S) * omega_ce - R * omega_r2) / S  # (2.7)
+    omega_s1 = sun_speed(p, omega_ce, omega_r2)
     fold_den = np.inf
     with _quiet(omega_s1):
         if isinstance(case, int):
@@ -524,7 +530,7 @@ def ddp_mechanical_step(p: Params, case, omega_ce, T_e, v, v_dot, dt: float,
     t = p.transmission
     wr2_next = s["omega_r2"] + s["omega_r2_dot"] * tail
     kinematic = opts.mid_step_speed or opts.mid_step_engine_speed
-    ws1_next = ((t.R + t.S) * w_next - t.R * wr2_next) / t.S if kinematic else \
+    ws1_next = sun_speed(p, w_next, wr2_next) if kinematic else \
         s["omega_s1"] + s["omega_s1_dot"] * dt
     P_batt = s["P_batt"]
     if opts.standstill_ke_rule:
@@ -578,7 +584,7 @@ def _end_point_violations(p: Params, case, omega_ce, w_next, T_e, v0, ws1_next, 
         T_e = _where(on, T_e, 0.0)
         torque = viol["engine_torque"] | (on & ((T_e > _polyval(e.max_torque_polynomial, omega_ce))
                                                 | (T_e > _polyval(e.max_torque_polynomial, w_next))))
-        ws1_0 = ((t.R + t.S) * omega_ce - t.R * (t.K * v0 / p.vehicle.R_tire)) / t.S
+        ws1_0 = sun_speed(p, omega_ce, t.K * v0 / p.vehicle.R_tire)
         speed = running0 & ((omega_ce < e.omega_min) | (omega_ce > e.omega_max))
         mg1_speed = viol["mg1_speed"] | (ws1_0 < m1.speed_min) | (ws1_0 > m1.speed_max)
         power = viol["mg1_power"]
@@ -618,7 +624,7 @@ def four_variable_shafts(p: Params, omega_ce, T_e, T_mg1, omega_r2, omega_r2_dot
     t = p.transmission
     R, S, I_e, I_mg1 = t.R, t.S, t.I_e, t.I_mg1
     F = (((R + S) / I_e) * T_e - R * omega_r2_dot - (S / I_mg1) * T_mg1) / ((R + S) ** 2 / I_e + S * S / I_mg1)
-    omega_s1 = ((R + S) * omega_ce - R * omega_r2) / S
+    omega_s1 = sun_speed(p, omega_ce, omega_r2)
     return {
         "omega_ce": _num(omega_ce), "T_e": T_e, "omega_s1": omega_s1, "F": F, "T_mg1": T_mg1,
         "omega_ce_dot": (T_e - F * (R + S)) / I_e, "omega_s1_dot": (T_mg1 + F * S) / I_mg1,

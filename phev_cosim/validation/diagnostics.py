@@ -23,10 +23,9 @@ STEP_KINDS = ("trace miss", "pack near a limit", "start", "stop", "speed change"
 def _booked(problem: PHEVProblem, replay: pd.DataFrame):
     """The DDP's one-step booking of every replayed step from the FMU's state: (step, next SOC)."""
     n = len(replay) - 1
-    node = replay["node_fmu"].to_numpy()[:n].astype(int) if "node_fmu" in replay else \
-        replay["node_w"].to_numpy()[:n].astype(int)
-    if problem.speed_steps:         # a steered input is relative to the node the policy used
-        node = replay["node_w"].to_numpy()[:n].astype(int)
+    # a steered input is relative to the node the policy used; otherwise the FMU's own node
+    col = "node_w" if problem.speed_steps or "node_fmu" not in replay else "node_fmu"
+    node = replay[col].to_numpy()[:n].astype(int)
     u = replay["input"].to_numpy()[:n].astype(int)
     case, T = problem.input_case[node, u], problem.input_torque[node, u]
     w = problem.outer_grid.values[node]
@@ -53,8 +52,12 @@ def one_step_errors(problem: PHEVProblem, replay: pd.DataFrame) -> pd.DataFrame:
 
 def step_kinds(problem: PHEVProblem, replay: pd.DataFrame) -> np.ndarray:
     """Each replayed step's kind (:data:`STEP_KINDS`)."""
-    n = len(replay) - 1
     case, node, u, m, _ = _booked(problem, replay)
+    return _kinds(problem, replay, case, node, u, m)
+
+
+def _kinds(problem: PHEVProblem, replay: pd.DataFrame, case, node, u, m) -> np.ndarray:
+    n = len(replay) - 1
     b = problem.params.battery
     soc = replay["soc"].to_numpy()
     near = problem.d_soc
@@ -62,7 +65,8 @@ def step_kinds(problem: PHEVProblem, replay: pd.DataFrame) -> np.ndarray:
     pack = (np.minimum(s0, s1) < b.SOC_min + near) | (np.maximum(s0, s1) > b.SOC_max - near)
     fmu_miss = np.diff(replay["trace_miss_J"].to_numpy()) > 0 if "trace_miss_J" in replay else np.zeros(n, bool)
     miss = (np.asarray(m.miss_J) > 0) | fmu_miss
-    moved = (case == ON2ON) & (problem._dnode[u] != 0) if problem.speed_steps else np.zeros(n, bool)
+    moved = (case == ON2ON) & (problem.steer_target(node, u) != problem.outer_grid.values[node]) \
+        if problem.speed_steps else np.zeros(n, bool)
     kinds = np.select([miss, pack, case == OFF2ON, case == ON2OFF, moved], list(STEP_KINDS[:5]), STEP_KINDS[5])
     return np.asarray(kinds, dtype=object)
 
@@ -80,11 +84,11 @@ def gap_budget(problem: PHEVProblem, replay: pd.DataFrame, plan_soc_depletion: f
     many steps of each kind.
     """
     n = len(replay) - 1
-    _, _, _, m, nxt = _booked(problem, replay)
+    case, node, u, m, nxt = _booked(problem, replay)
     b = problem.params.battery
     soc = replay["soc"].to_numpy()
     fuel_fmu = np.diff(replay["fuel_g"].to_numpy())
-    kinds = step_kinds(problem, replay)
+    kinds = _kinds(problem, replay, case, node, u, m)
     booked_cc = np.asarray(m.fuel_g) + g_per_J * pack_energy_between(b, soc[:n], nxt)
     err_cc = (np.asarray(m.fuel_g) - fuel_fmu) + g_per_J * pack_energy_between(b, soc[1:], nxt)
     err_soc = soc[1:] - nxt                        # booked depletion minus the FMU's, per step
