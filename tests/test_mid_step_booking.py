@@ -100,13 +100,11 @@ def test_gap_budget_adds_up_to_the_reported_gap(udds_recommended):
     """The parts are computed from the replay's trajectory, step by step; the total they must
     add up to is the report's gap, from the prediction's and the FMU's own totals."""
     df, _ = udds_recommended
-    from phev_cosim import load_params
-    g2gal = load_params().grams_to_gallons
     for r in df.to_dict("records"):
         b = r["gap_budget"]
         fuel = b["cc_fuel_g"]
         parts = sum(v for k, v in fuel.items() if k != "total")
-        gap_g = (r["ddp_cc_fuel_gal"] - r["fmu_cc_fuel_gal"]) / g2gal
+        gap_g = r["ddp_cc_fuel_g"] - r["fmu_cc_fuel_g"]
         assert parts == pytest.approx(gap_g, abs=0.1), fuel
         soc = b["depletion"]
         assert sum(v for k, v in soc.items() if k != "total") == pytest.approx(

@@ -37,7 +37,7 @@ name = "broken"
 
 
 def _key(df):
-    cols = ["run_id", "soc0", "ddp_fuel_gal", "fmu_fuel_gal", "fmu_soc_final", "ddp_soc_final"]
+    cols = ["run_id", "soc0", "ddp_fuel_g", "fmu_fuel_g", "fmu_soc_final", "ddp_soc_final"]
     return df[cols].sort_values(["run_id", "soc0"]).reset_index(drop=True)
 
 
@@ -55,8 +55,8 @@ def test_dask_equals_local_and_failures_reported(sweep_file):
         assert sorted((x["vehicle"], x["soc_points"]) for x in fails) == [("broken", 41), ("broken", 81)]
         assert all(x["run_id"].startswith(f"short_{x['soc_points']}_broken_recommended_") for x in fails)
         assert all("vehicle.m" in x["error"] and x["overrides"] == {"vehicle.m": -5.0} for x in fails)
-    heavy = local[local["vehicle"] == "heavy"]["fmu_fuel_gal"].sum()
-    light = local[local["vehicle"] == "base"]["fmu_fuel_gal"].sum()
+    heavy = local[local["vehicle"] == "heavy"]["fmu_fuel_g"].sum()
+    light = local[local["vehicle"] == "base"]["fmu_fuel_g"].sum()
     assert heavy != light                                           # the override reached the FMU and the DDP
     # resume: the finished runs are skipped, only the broken ones are tried again
     again, fail_again, skipped2 = run_sweep(runs, d / "local", "local", workers=1, progress=False)
@@ -131,3 +131,26 @@ def test_run_id_hashes_the_content_of_input_files(sweep_file, tmp_path):
     assert "\n10,3.0\n" in cyc.read_text()
     cyc.write_text(cyc.read_text().replace("\n10,3.0\n", "\n10,3.5\n"))    # one speed edited in place
     assert not set(heavier) & {r.run_id for r in load_sweep(g, base)}
+
+
+def test_resume_reads_a_run_file_with_fuel_in_gallons(sweep_file, tmp_path):
+    """A run file written before fuel was a mass (fuel in US gal) still counts as done: it is
+    skipped, and its fuel is in grams in the results, converted once on load."""
+    from phev_cosim.io import dumps_checked
+    d, f = sweep_file
+    run = [r for r in load_sweep(f, ValidationConfig(cache_dir=str(d / "cache"))) if r.vehicle == "heavy"][0]
+    gal_per_g = 264.172 / 1000 / 737.22                     # formulation §2, by hand
+    rows = [{"variant": run.variant.name, "soc_points": run.n_s, "soc0": s0, "ddp_fuel_gal": g * gal_per_g,
+             "fmu_fuel_gal": (g + 1.0) * gal_per_g, "ddp_cc_fuel_gal": (g + 2.0) * gal_per_g,
+             "fmu_cc_fuel_gal": (g + 3.0) * gal_per_g, "fmu_soc_final": 0.5, "ddp_mpg": 90.0}
+            for s0, g in ((0.8, 20.0), (0.3, 40.0))]
+    out = tmp_path / "sw"
+    (out / "runs").mkdir(parents=True)
+    (out / "runs" / f"{run.run_id}.json").write_text(dumps_checked({**run.describe(), "rows": rows, "wall_s": 1.0}))
+    df, failures, skipped = run_sweep([run], out, "local", workers=1, progress=False, log=lambda m: None)
+    assert skipped == 1 and not failures
+    assert not [c for c in df.columns if "_gal" in c]
+    assert df["ddp_fuel_g"].tolist() == pytest.approx([20.0, 40.0], rel=1e-6)
+    assert df["fmu_cc_fuel_g"].tolist() == pytest.approx([23.0, 43.0], rel=1e-6)
+    assert df["ddp_mpg"].tolist() == [90.0, 90.0] and df["fmu_soc_final"].tolist() == [0.5, 0.5]
+    assert "ddp_fuel_g" in pd.read_csv(out / "results.csv").columns

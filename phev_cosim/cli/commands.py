@@ -136,8 +136,7 @@ def cmd_validate(a) -> int:
                                        log=lambda m: print(m, file=sys.stderr))
     t1 = time.perf_counter()
     with atomic_folder(a.out) as stage:               # the folder is replaced whole: never two runs mixed
-        write_report(df, trajs, cfg, stage, _command_line(), machine_description(), t1 - t0, timing,
-                     params.grams_to_gallons)
+        write_report(df, trajs, cfg, stage, _command_line(), machine_description(), t1 - t0, timing)
     report = Path(a.out) / "report.md"
     timing.report_s = time.perf_counter() - t1
     wall = time.perf_counter() - t0
@@ -145,7 +144,7 @@ def cmd_validate(a) -> int:
           f"(solving {timing.solves_s:.0f} s, replaying {timing.replays_s:.0f} s, summed over workers), "
           f"report {timing.report_s:.0f} s)")
     if len(set(cfg.soc0s)) > 1:
-        head = headline(df, params.grams_to_gallons)
+        head = headline(df)
         cols = ["soc_points", "variant", "depletion_ddp", "depletion_fmu", "depletion_gap", "cc_fuel_ddp_g",
                 "cc_fuel_fmu_g", "cc_fuel_gap", "replay_in_h"]
         print(head[cols].to_string(index=False, float_format=lambda x: f"{x:.4f}"))

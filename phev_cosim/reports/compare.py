@@ -1,7 +1,8 @@
 """One table over several validation reports: variant x SOC mesh -> prediction, FMU, gap.
 
 Reads the ``results.json`` that ``validate`` writes into each report folder and, optionally, the
-``bench.csv`` of ``python -m phev_cosim bench`` for like-for-like solve times.
+``bench.csv`` of ``python -m phev_cosim bench`` for like-for-like solve times. A report written
+before fuel was a mass (its fuel in US gallons) is read too, converted to grams on load.
 """
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import InputError
-from ..validation.results import h_word
-from ..validation.validate import gaps
+from ..validation.results import GALLON_FIELDS, h_word, row_in_grams
+from ..validation.validate import ValidationConfig, gaps, load_vehicle
 
 
 def _label(cfg: dict, variant: str) -> str:
@@ -27,12 +28,24 @@ def _label(cfg: dict, variant: str) -> str:
 
 
 def load_report(folder: str | Path) -> tuple[dict, pd.DataFrame]:
+    """A report's config and runs, fuel in grams whichever format wrote them
+    (:func:`~phev_cosim.validation.results.row_in_grams`)."""
     path = Path(folder) / "results.json"
     try:
         d = json.loads(path.read_text())
-        return d["config"], pd.DataFrame(d["runs"])
-    except (OSError, ValueError, KeyError) as e:
+        cfg, runs = d["config"], d["runs"]
+        old = any(k in r for r in runs for k in GALLON_FIELDS)
+    except (OSError, ValueError, KeyError, TypeError) as e:
         raise InputError(f"{path}: not a validate report ({type(e).__name__}: {e})") from None
+    if old:       # fuel in US gallons: converted with the conversion of the report's own vehicle
+        vehicle = ValidationConfig(params=cfg.get("params"),
+                                   param_overrides=tuple(tuple(o) for o in cfg.get("param_overrides", ())))
+        try:
+            g2gal = load_vehicle(vehicle).grams_to_gallons
+        except InputError as e:
+            raise InputError(f"{path}: fuel in gallons, and its vehicle cannot be loaded to convert it: {e}") from None
+        runs = [row_in_grams(r, g2gal) for r in runs]
+    return cfg, pd.DataFrame(runs)
 
 
 def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> pd.DataFrame:
@@ -48,8 +61,6 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
     rows = []
     for f in folders:
         cfg, runs = load_report(f)
-        from ..model.params import load_params
-        g2gal = load_params(cfg.get("params")).grams_to_gallons
         headline = gaps(runs).set_index(["variant", "soc_points"])
         for (variant, n), g in runs.groupby(["variant", "soc_points"], sort=False):
             hi, lo = g[g["soc0"] == g["soc0"].max()].iloc[0], g[g["soc0"] == g["soc0"].min()].iloc[0]
@@ -57,7 +68,7 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
             label = _label(cfg, variant)
             r = {"cycle": cfg["cycle"], "variant": label, "soc_points": int(n),
                  "ddp_depletion": gp["ddp_depletion"], "fmu_depletion": gp["fmu_depletion"],
-                 "ddp_cc_fuel_g": gp["ddp_cc_fuel_gal"] / g2gal, "fmu_cc_fuel_g": gp["fmu_cc_fuel_gal"] / g2gal,
+                 "ddp_cc_fuel_g": gp["ddp_cc_fuel_g"], "fmu_cc_fuel_g": gp["fmu_cc_fuel_g"],
                  "depletion_gap_pct": gp["depletion_gap_pct"], "cc_fuel_gap_pct": gp["cc_fuel_gap_pct"],
                  "h_converged": "/".join(h_word(x) for x in (hi.get("h_converged"), lo.get("h_converged"))),
                  "fmu_violation_s": f"{hi['fmu_violation_total_s']:.0f}/{lo['fmu_violation_total_s']:.0f}",

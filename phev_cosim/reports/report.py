@@ -91,7 +91,7 @@ def _viol(v) -> str:
     return ", ".join(f"{k} {s:.1f} s" for k, s in sorted(v.items(), key=lambda kv: -kv[1]))
 
 
-def headline(df: pd.DataFrame, g2gal: float) -> pd.DataFrame:
+def headline(df: pd.DataFrame) -> pd.DataFrame:
     """The headline table as a DataFrame (what stdout prints and the report tabulates)."""
     g = gaps(df)
     rows = []
@@ -103,16 +103,16 @@ def headline(df: pd.DataFrame, g2gal: float) -> pd.DataFrame:
             "depletion_ddp": r["ddp_depletion"], "depletion_fmu": r["fmu_depletion"],
             "depletion_gap": _pct(r["ddp_depletion"], r["fmu_depletion"], NEAR_ZERO_SOC, "SOC")
             if r["ddp_feasible"] or np.isfinite(r["ddp_depletion"]) else "no feasible path",
-            "cc_fuel_ddp_g": r["ddp_cc_fuel_gal"] / g2gal, "cc_fuel_fmu_g": r["fmu_cc_fuel_gal"] / g2gal,
-            "cc_fuel_gap": _pct(r["ddp_cc_fuel_gal"] / g2gal, r["fmu_cc_fuel_gal"] / g2gal, NEAR_ZERO_FUEL_G, "g", ".1f")
-            if np.isfinite(r["ddp_cc_fuel_gal"]) else "no feasible path",
+            "cc_fuel_ddp_g": r["ddp_cc_fuel_g"], "cc_fuel_fmu_g": r["fmu_cc_fuel_g"],
+            "cc_fuel_gap": _pct(r["ddp_cc_fuel_g"], r["fmu_cc_fuel_g"], NEAR_ZERO_FUEL_G, "g", ".1f")
+            if np.isfinite(r["ddp_cc_fuel_g"]) else "no feasible path",
             "replay_in_h": "; ".join(hs),
             "solve_s": r["solve_s"], "solve_cached": r["solve_cached"],
         })
     return pd.DataFrame(rows)
 
 
-def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path, g2gal: float) -> list[str]:
+def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path) -> list[str]:
     import matplotlib.pyplot as plt
     names = []
     g = gaps(df)
@@ -236,19 +236,19 @@ def _miss(r: dict) -> str:
 
 
 def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str | Path, command: str,
-                 machine: str, wall_s: float, timing: Timing, g2gal: float) -> Path:
+                 machine: str, wall_s: float, timing: Timing) -> Path:
     """Write report.md, results.csv/.json, figures and the kept trajectories into ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "results.csv", df.to_csv(index=False))
-    head = headline(df, g2gal)
+    head = headline(df)
     atomic_write_text(out / "results.json", json.dumps({
         "config": config_dict(cfg), "command": command, "machine": machine, "wall_s": wall_s,
         "timing": timing.to_dict(), "runs": json.loads(df.to_json(orient="records")),
         "headline": json.loads(head.to_json(orient="records")),
         "gaps": json.loads(gaps(df).to_json(orient="records")),
     }, indent=1))
-    figs = figures(df, trajs, cfg, out, g2gal)
+    figs = figures(df, trajs, cfg, out)
     for (variant, mesh), by_soc0 in trajs.items():   # every step of the kept replays, fallbacks with reasons
         for soc0, t in by_soc0.items():
             tag = f"{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}"
@@ -302,7 +302,7 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in df.to_dict("records"):
         pf = f"{r['ddp_soc_final']:.4f}" if r["ddp_feasible"] else "no feasible path"
-        fd, ff = r["ddp_fuel_gal"] / g2gal, r["fmu_fuel_gal"] / g2gal
+        fd, ff = r["ddp_fuel_g"], r["fmu_fuel_g"]
         L.append(f"| {r['variant']} | {r['soc_points']} | {r['soc0']:g} | {pf} / {r['fmu_soc_final']:.4f} | "
                  f"{r['max_soc_gap']:.4f} | {fd:.1f} / {ff:.1f} | "
                  f"{_pct(fd, ff, NEAR_ZERO_FUEL_G, 'g', '.1f') if r['ddp_feasible'] else '-'} | "

@@ -51,11 +51,18 @@ def charge_corrected_fuel_g(fuel_g: float, e_pack_J: float) -> float:
     return fuel_g + e_pack_J / (ENGINE_TO_PACK_EFFICIENCY * LHV_J_PER_G)
 
 
+def fuel_economy(distance_mi: float, fuel_g: float, grams_to_gallons: float) -> float:
+    """Miles per US gallon of a fuel mass through the vehicle's own conversion
+    (``Params.grams_to_gallons``, formulation §2): the one place a run's grams meet gallons."""
+    return mpg(distance_mi, fuel_g * grams_to_gallons)
+
+
 @dataclass(frozen=True)
 class ReplaySummary:
     """One replay: the DDP's prediction (``ddp_*``) beside what the FMU computed (``fmu_*``).
 
-    Fuel in US gallons, energies in kJ; ``cc`` is charge-corrected fuel (formulation §9);
+    Fuel in g (mpg beside it, :func:`fuel_economy`), energies in kJ; ``cc`` is charge-corrected
+    fuel (formulation §9);
     ``fmu_violation_s`` the FMU's violation time per constraint (only those above 0).
     """
 
@@ -67,14 +74,14 @@ class ReplaySummary:
     fmu_soc_final: float
     ddp_soc_depletion: float
     fmu_soc_depletion: float
-    ddp_fuel_gal: float
-    fmu_fuel_gal: float
+    ddp_fuel_g: float
+    fmu_fuel_g: float
     ddp_mpg: float
     fmu_mpg: float
     ddp_pack_energy_kJ: float
     fmu_pack_energy_kJ: float
-    ddp_cc_fuel_gal: float
-    fmu_cc_fuel_gal: float
+    ddp_cc_fuel_g: float
+    fmu_cc_fuel_g: float
     ddp_cc_mpg: float
     fmu_cc_mpg: float
     max_soc_gap: float
@@ -195,11 +202,11 @@ def replay(problem: PHEVProblem, sol: Solution, fmu: FmuRunner, soc0: float, mod
         mode=mode, h=h, soc0=s0, omega0=w0,
         ddp_soc_final=ddp_sum.soc_final, fmu_soc_final=float(out["soc"]),
         ddp_soc_depletion=ddp_sum.soc_depletion, fmu_soc_depletion=s0 - float(out["soc"]),
-        ddp_fuel_gal=ddp_sum.fuel_g * g2gal, fmu_fuel_gal=fmu_fuel * g2gal,
-        ddp_mpg=mpg(miles, ddp_sum.fuel_g * g2gal), fmu_mpg=mpg(miles, fmu_fuel * g2gal),
+        ddp_fuel_g=ddp_sum.fuel_g, fmu_fuel_g=fmu_fuel,
+        ddp_mpg=fuel_economy(miles, ddp_sum.fuel_g, g2gal), fmu_mpg=fuel_economy(miles, fmu_fuel, g2gal),
         ddp_pack_energy_kJ=ddp_epack / 1e3, fmu_pack_energy_kJ=fmu_epack / 1e3,
-        ddp_cc_fuel_gal=ddp_cc * g2gal, fmu_cc_fuel_gal=fmu_cc * g2gal,
-        ddp_cc_mpg=mpg(miles, ddp_cc * g2gal), fmu_cc_mpg=mpg(miles, fmu_cc * g2gal),
+        ddp_cc_fuel_g=ddp_cc, fmu_cc_fuel_g=fmu_cc,
+        ddp_cc_mpg=fuel_economy(miles, ddp_cc, g2gal), fmu_cc_mpg=fuel_economy(miles, fmu_cc, g2gal),
         max_soc_gap=float(np.max(np.abs(ddp_soc - traj["soc"].to_numpy()))),
         ddp_engine_starts=ddp_sum.engine_starts,
         fmu_engine_starts=int(np.sum((eng[1:] != 0) & (eng[:-1] == 0))),

@@ -17,8 +17,9 @@ Each run (cycle x vehicle x DDP variant x mesh) solves the DDP and replays every
 the FMU; its id covers everything its result depends on. Its
 summary is written to ``<out>/runs/<run id>.json`` (with a checksum) as soon as it finishes, so a
 sweep that is started again skips the runs already done (resume); a run file that fails its
-checksum is set aside and the run done again. A failed run is reported with its parameters
-in ``<out>/failed.json``; the other runs still finish.
+checksum is set aside and the run done again; a run file written before fuel was a mass (in US
+gallons) is kept, its fuel converted to grams on load. A failed run is reported with its
+parameters in ``<out>/failed.json``; the other runs still finish.
 """
 from __future__ import annotations
 
@@ -37,6 +38,7 @@ from ..dp.variants import Variant
 from ..errors import InputError
 from ..io import atomic_write_text, dumps_checked
 from .cache import read_json_or_none
+from .results import GALLON_FIELDS, row_in_grams
 from .validate import ValidationConfig, _replays, fmu_for, load_vehicle, problem_for, solution_path, solve_cached
 
 
@@ -232,6 +234,9 @@ def _run_sweep(runs: list[Run], out: Path, executor: str, workers: int, schedule
     for r in runs:
         d = done[r.run_id]
         if d is not None:
+            if any(k in row for row in d["rows"] for k in GALLON_FIELDS):   # an older run file: fuel in gal
+                g2gal = load_vehicle(r.cfg).grams_to_gallons
+                d = {**d, "rows": [row_in_grams(row, g2gal) for row in d["rows"]]}
             for row in d["rows"]:
                 rows.append({"run_id": d["run_id"], "cycle": d["cycle"], "vehicle": d["vehicle"], **row})
     df = pd.DataFrame(rows)

@@ -34,9 +34,10 @@ __all__ = ["H_CONVERGENCE_FUEL", "H_CONVERGENCE_SOC", "RunResult", "ValidationCo
 
 #: which meshes are replayed again at 2h: the coarsest and densest ("ends"), all, or none
 H_CHECKS = ("ends", "all", "none")
-#: the replay summary's file format, part of its key (2: with a checksum, 3: with the gap budget),
-#: so that a summary of an older format is left unreachable rather than warned about
-REPLAY_FORMAT = 3
+#: the replay summary's file format, part of its key (2: with a checksum, 3: with the gap budget,
+#: 4: fuel in grams), so that a summary of an older format is left unreachable rather than warned
+#: about (and replayed again)
+REPLAY_FORMAT = 4
 
 
 @dataclass(frozen=True)
@@ -338,15 +339,15 @@ def gaps(df: pd.DataFrame) -> pd.DataFrame:
         r = {"variant": variant, "soc_points": n,
              "ddp_depletion": hi["ddp_soc_depletion"], "fmu_depletion": hi["fmu_soc_depletion"],
              "depletion_gap_pct": gap_pct(hi["ddp_soc_depletion"], hi["fmu_soc_depletion"]),
-             "ddp_cc_fuel_gal": lo["ddp_cc_fuel_gal"], "fmu_cc_fuel_gal": lo["fmu_cc_fuel_gal"],
-             "cc_fuel_gap_pct": gap_pct(lo["ddp_cc_fuel_gal"], lo["fmu_cc_fuel_gal"]),
+             "ddp_cc_fuel_g": lo["ddp_cc_fuel_g"], "fmu_cc_fuel_g": lo["fmu_cc_fuel_g"],
+             "cc_fuel_gap_pct": gap_pct(lo["ddp_cc_fuel_g"], lo["fmu_cc_fuel_g"]),
              "ddp_mpg": lo["ddp_mpg"], "fmu_mpg": lo["fmu_mpg"],
              "ddp_feasible": bool(hi["ddp_feasible"] and lo["ddp_feasible"]),
              "h_converged": all_converged(g["h_converged"]) if "h_converged" in g else None,
              "solve_s": float(g["solve_s"].iloc[0]) if "solve_s" in g else float("nan"),
              "solve_cached": bool(g["solve_cached"].iloc[0]) if "solve_cached" in g else False}
         if not lo["ddp_feasible"]:       # no feasible path (A.1, B.1): no prediction to compare
-            r.update({k: float("nan") for k in ("ddp_cc_fuel_gal", "cc_fuel_gap_pct", "ddp_mpg")})
+            r.update({k: float("nan") for k in ("ddp_cc_fuel_g", "cc_fuel_gap_pct", "ddp_mpg")})
         if not hi["ddp_feasible"]:
             r.update({k: float("nan") for k in ("ddp_depletion", "depletion_gap_pct")})
         out.append(r)
