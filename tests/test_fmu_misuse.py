@@ -137,3 +137,29 @@ def test_misuse_is_refused_and_the_host_survives(fmu_path, tmp_path, what, expec
     assert log in out, out                         # the FMU's logged reason reaches the host
     if what not in ("step_before_init", "after_terminate"):
         assert "then ok" in out, out               # and the FMU goes on working
+
+
+RUNNERS = textwrap.dedent('''
+    import gc, sys
+    from phev_cosim.fmu.run import FmuRunner
+    a = FmuRunner(sys.argv[1], {"soc0": 0.6})
+    b = FmuRunner(sys.argv[1], {"soc0": 0.6})
+    b.close()
+    del b
+    gc.collect()
+    ok = a.step(1.0, 10.0, 0.0, False, 0.0, grade=2.0)   # refused: the FMU logs why
+    print("refused" if not ok else "stepped", [m for _, _, m in a.messages if "road grade 2 rad" in m])
+    a.close()
+''')
+
+
+def test_a_runners_messages_outlive_another_runner(fmu_path, tmp_path):
+    """Two runners in one host, the second closed first: the first one's messages still reach
+    its own list, and the host survives. (Through FMPy's process-wide logger proxy the message
+    went to the freed logger of the closed runner: a segmentation fault.)"""
+    probe = tmp_path / "runners.py"
+    probe.write_text(RUNNERS)
+    p = subprocess.run([sys.executable, str(probe), str(fmu_path)], capture_output=True, text=True, timeout=120)
+    out = p.stdout + p.stderr
+    assert p.returncode == 0, out
+    assert "refused" in out and "road grade 2 rad at t = 0 s" in out, out

@@ -62,18 +62,15 @@ class FmuRunner:
         def _log(env, instance, status, category, message):
             self.messages.append((int(status), (category or b"").decode(), (message or b"").decode()))
 
-        # our own logger keeps the FMU's messages for the caller instead of printing them
+        # our own logger keeps the FMU's messages for the caller instead of printing them. It is
+        # registered directly, not through FMPy's logger proxy: that proxy keeps one logger for
+        # the whole process, the last one registered, so after another runner was closed and its
+        # logger freed, a message of this FMU called freed memory and crashed the host (pythonfmu
+        # passes each message whole, so there is nothing for the proxy to format)
         cb = fmi2CallbackFunctions()
         cb.logger = fmi2CallbackLoggerTYPE(_log)
         cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from ctypes import byref
-
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(cb))
-        except Exception:  # noqa: BLE001 - without the proxy messages arrive unformatted
-            pass
         self._callbacks = cb
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="phev")
