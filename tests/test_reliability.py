@@ -17,7 +17,7 @@ import pytest
 from ddp import Solution
 from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
 from phev_cosim.dp.variants import RECOMMENDED
-from phev_cosim.validation.cache import MARKER, cached_fmu, fmu_problem, mark_cache, open_cache, prune
+from phev_cosim.validation.cache import MARKER, STALE_TMP_S, cached_fmu, fmu_problem, mark_cache, open_cache, prune
 from phev_cosim.validation.validate import solution_path, solve_cached
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -555,3 +555,42 @@ def test_output_folder_of_someone_else_is_refused(tmp_path):
     old.mkdir()
     _report(old, "old")                                             # an earlier version's report
     assert check_output_folder(old) == old and check_output_folder(tmp_path / "new") == tmp_path / "new"
+
+
+def test_prune_counts_and_removes_streamed_solution_folders(tmp_path):
+    """A streamed solve's solution is a folder (``ddp_<key>.ddp``): the size policy counts the
+    bytes of its files and removes it whole when it is the least recently used; a set-aside
+    folder and the temporary folder of a writer that is gone are removed; anything else is not."""
+    from phev_cosim.validation.cache import cache_size
+    cache = mark_cache(tmp_path / "c")
+    old = time.time() - 10 * STALE_TMP_S
+    for i, n in enumerate((3000, 5000)):
+        d = cache / f"ddp_{i}.ddp"
+        d.mkdir()
+        (d / "policy.npy").write_bytes(b"p" * n)
+        (d / "meta.json").write_bytes(b"m" * 100)
+        for f in (d / "policy.npy", d / "meta.json", d):
+            os.utime(f, (old + 1000 * i, old + 1000 * i))      # ddp_0 read least recently
+    assert cache_size(cache) == 3000 + 100 + 5000 + 100       # counted by hand: the files' bytes
+    aside = cache / "ddp_7.ddp.bad-20260101T000000-1"
+    aside.mkdir()
+    (aside / "policy.npy").write_bytes(b"x")
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()           # a pid that no longer runs
+    tmp = cache / f".ddp_8.ddp.{dead}.tmp"
+    tmp.mkdir()
+    (tmp / "policy.npy").write_bytes(b"y" * 10)
+    for f in (tmp / "policy.npy", tmp):
+        os.utime(f, (old, old))
+    live_tmp = cache / f".ddp_9.ddp.{os.getpid()}.tmp"        # a writer that runs: kept by open_cache
+    live_tmp.mkdir()
+    (live_tmp / "policy.npy").write_bytes(b"z")
+    for f in (live_tmp / "policy.npy", live_tmp):
+        os.utime(f, (old, old))
+    (cache / "notes").mkdir()                                   # not this tool's: never touched
+    open_cache(cache)
+    assert not tmp.exists() and live_tmp.exists() and aside.exists()
+    res = prune(cache, max_bytes=6000, log=lambda m: None)
+    left = sorted(f.name for f in cache.iterdir() if f.name != MARKER)
+    assert left == ["ddp_1.ddp", "notes"], left
+    assert res["size_bytes"] == 5100 and res["removed"] == 3

@@ -18,6 +18,7 @@ import contextlib
 import json
 import os
 import re
+import shutil
 import time
 import zipfile
 import zlib
@@ -33,12 +34,15 @@ STALE_TMP_S = 3600.0
 #: the marker that makes a folder a cache: the cache command touches no folder without it, and
 #: its lock is held shared by every running validate or sweep and exclusively by pruning
 MARKER = ".phev-cosim-cache"
-#: what this tool writes into a cache, by folder: solutions and FMUs at the top, replay summaries
-#: in replays/ (each also set aside as ``<name>.bad-<time>-<pid>`` or as a temporary)
-_ENTRIES = {"": re.compile(r"^(?:ddp_[0-9a-f]+\.npz|PhevPowertrain_[0-9a-f]+_[0-9a-f]+\.fmu)$"),
+#: what this tool writes into a cache, by folder: solutions (a file, or for a streamed solve a
+#: folder ``.ddp``) and FMUs at the top, replay summaries in replays/ (each also set aside as
+#: ``<name>.bad-<time>-<pid>`` or as a temporary)
+_ENTRIES = {"": re.compile(r"^(?:ddp_[0-9a-f]+\.(?:npz|ddp)|PhevPowertrain_[0-9a-f]+_[0-9a-f]+\.fmu)$"),
             "replays": re.compile(r"^[0-9a-f]+\.json$")}
 _SET_ASIDE = re.compile(r"^(.+)\.bad-[0-9T]+(?:-\d+)?$")
 _TMP = re.compile(r"^\.(.+)\.\d+\.[0-9a-f]+\.tmp$")
+#: the folder a streamed solve writes into, ``.<name>.<pid>.tmp``, renamed to ``<name>`` when done
+_TMP_FOLDER = re.compile(r"^\.(.+\.ddp)\.(\d+)\.tmp$")
 
 
 def remove_stale_temporaries(folder: str | Path, names: re.Pattern | None = None) -> int:
@@ -50,14 +54,33 @@ def remove_stale_temporaries(folder: str | Path, names: re.Pattern | None = None
     n = 0
     now = time.time()
     for f in d.glob(".*.tmp") if d.is_dir() else ():
-        m = _TMP.match(f.name)
         try:
+            if f.is_dir() and not f.is_symlink():
+                # a streamed solve's folder: stale once its writer is gone and it is old
+                m = _TMP_FOLDER.match(f.name)
+                if m and names.match(m.group(1)) and not _alive(int(m.group(2))) \
+                        and now - entry_mtime(f) > STALE_TMP_S:
+                    shutil.rmtree(f, ignore_errors=True)
+                    n += 1
+                continue
+            m = _TMP.match(f.name)
             if m and names.match(m.group(1)) and now - f.stat().st_mtime > STALE_TMP_S:
                 f.unlink()
                 n += 1
         except FileNotFoundError:
             pass
     return n
+
+
+def _alive(pid: int) -> bool:
+    """Is process ``pid`` running (on this machine)?"""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def mark_cache(cache_dir: str | Path) -> Path:
@@ -192,15 +215,40 @@ def cache_files(cache_dir: str | Path) -> dict[str, list[Path]]:
     for sub, entry in _ENTRIES.items():
         folder = Path(cache_dir) / sub
         for f in sorted(folder.iterdir()) if folder.is_dir() else ():
-            if not f.is_file():
+            if f.is_symlink() or not (f.is_file() or f.is_dir()):
                 continue
+            tmp = _TMP_FOLDER if f.is_dir() else _TMP
+            if f.is_dir() and not (f.name.endswith(".ddp") or ".ddp." in f.name):
+                continue                         # a folder entry is a streamed solution
             if entry.match(f.name):
                 out["entries"].append(f)
             elif (m := _SET_ASIDE.match(f.name)) and entry.match(m.group(1)):
                 out["set_aside"].append(f)
-            elif (m := _TMP.match(f.name)) and entry.match(m.group(1)):
+            elif (m := tmp.match(f.name)) and entry.match(m.group(1)):
                 out["temporaries"].append(f)
     return out
+
+
+def entry_bytes(f: Path) -> int:
+    """Bytes of a cache entry: a file's size, or the sum over a streamed solution's folder."""
+    if f.is_dir():
+        return sum(g.stat().st_size for g in f.rglob("*") if g.is_file())
+    return f.stat().st_size
+
+
+def entry_mtime(f: Path) -> float:
+    """When an entry was last written: for a folder, its newest file (a streamed solve writes
+    into its files, which does not touch the folder's own time)."""
+    if f.is_dir():
+        return max([f.stat().st_mtime] + [g.stat().st_mtime for g in f.rglob("*") if g.is_file()])
+    return f.stat().st_mtime
+
+
+def entry_atime(f: Path) -> float:
+    """When an entry was last read (for a folder, its most recently read file)."""
+    if f.is_dir():
+        return max([f.stat().st_atime] + [g.stat().st_atime for g in f.rglob("*") if g.is_file()])
+    return f.stat().st_atime
 
 
 def check_cache(cache_dir: str | Path) -> Path:
@@ -226,22 +274,22 @@ def prune(cache_dir: str | Path, max_bytes: int | None = None, keep: tuple[str, 
     with cache_lock(d, exclusive=True, log=log):
         files = cache_files(d)
         now = time.time()
-        stale = files["set_aside"] + [f for f in files["temporaries"] if now - f.stat().st_mtime > STALE_TMP_S]
+        stale = files["set_aside"] + [f for f in files["temporaries"] if now - entry_mtime(f) > STALE_TMP_S]
         stale += [f for f in files["entries"] if f.suffix == ".fmu" and not f.name.endswith(f"_{tag}.fmu")]
         for f in stale:
             if f.name not in keep:
-                freed += f.stat().st_size
+                freed += entry_bytes(f)
                 _remove(f)
                 removed.append(f)
-        live = sorted((f for f in files["entries"] if f not in removed), key=lambda f: f.stat().st_atime)
-        size = sum(f.stat().st_size for f in live)
+        live = sorted((f for f in files["entries"] if f not in removed), key=entry_atime)
+        size = sum(entry_bytes(f) for f in live)
         if max_bytes is not None:
             for f in live:
                 if size <= max_bytes:
                     break
                 if f.name in keep:
                     continue
-                s = f.stat().st_size
+                s = entry_bytes(f)
                 _remove(f)
                 size -= s
                 freed += s
@@ -252,6 +300,9 @@ def prune(cache_dir: str | Path, max_bytes: int | None = None, keep: tuple[str, 
 
 
 def _remove(f: Path) -> None:
+    if f.is_dir() and not f.is_symlink():
+        shutil.rmtree(f, ignore_errors=True)
+        return
     f.unlink(missing_ok=True)
     if f.suffix == ".fmu":
         Path(f"{f}.lock").unlink(missing_ok=True)           # an FMU's build lock goes with it
@@ -259,4 +310,4 @@ def _remove(f: Path) -> None:
 
 def cache_size(cache_dir: str | Path) -> int:
     """Bytes of the cache's own entries (what the size policy counts)."""
-    return sum(f.stat().st_size for f in cache_files(cache_dir)["entries"]) if Path(cache_dir).is_dir() else 0
+    return sum(entry_bytes(f) for f in cache_files(cache_dir)["entries"]) if Path(cache_dir).is_dir() else 0
