@@ -1,9 +1,7 @@
 """Every scalar/array twin of the physics on random states: the FMU's scalar path (Python floats,
 one case) against the DDP's array path (NumPy arrays, a case per element), and the DDP's pack
-update in NumPy against its numba kernel. Equal to the last bit, except the whole instant's
-powers: an efficiency enters as ``eta ** -sign(P)``, which NumPy computes as a reciprocal and
-Python's ``**`` through ``pow()``, up to one unit in the last place apart (so 1e-12 relative
-there; flags exact)."""
+update in NumPy against its numba kernel. Equal to the last bit, everything (an efficiency enters
+as one division or one product, the same IEEE operation in Python and in NumPy)."""
 import math
 
 import numpy as np
@@ -71,8 +69,7 @@ def test_evaluate_scalar_equals_array(states, which):
         one = evaluate(P, s[0], s[1], s[2], s[3], s[4], s[5], opts, s[6])
         for k, x in one.items():
             y = np.broadcast_to(arr[k], case.shape)[i]
-            exact = isinstance(x, (bool, np.bool_)) or np.asarray(y).dtype == bool
-            assert _same(x, y, 0.0 if exact else 1e-12), (k, s, opts)
+            assert _same(x, y), (k, s, opts)
 
 
 def test_the_pack_limited_drive_binds_in_the_twin_test():
@@ -83,7 +80,7 @@ def test_the_pack_limited_drive_binds_in_the_twin_test():
     arr = evaluate(P, np.array([0, 0]), np.zeros(2), np.zeros(2), np.array([20.0, 5.0]), np.array([2.5, 0.1]),
                    np.full(2, 0.6), opts)
     assert one["T_mg2"] < one["T_mg2_star"] and one["T_miss"] > 0            # it bound
-    assert one["T_mg2"] == arr["T_mg2"][0] and _same(one["P_batt"], arr["P_batt"][0], 1e-12)
+    assert one["T_mg2"] == arr["T_mg2"][0] and _same(one["P_batt"], arr["P_batt"][0])
     assert one["P_batt"] <= P.battery.P_max < one["P_batt"] + 50.0          # within the limit, at it
 
 

@@ -148,10 +148,6 @@ def _not(x):
     return not x if _scalar(x) else ~np.asarray(x)
 
 
-def _sign(x):
-    return float(x > 0) - float(x < 0) if isinstance(x, float) else np.sign(x)
-
-
 def _polyval(coeffs, x):
     """Horner's rule, as ``np.polyval`` (coefficients highest power first)."""
     r = 0.0
@@ -331,6 +327,15 @@ def mg2_saturate(p: Params, T_mg2_star, omega_r2, apply, drive_limit=False) -> t
     return T, K * _where(diff > 0, diff, 0.0), K * _where(diff < 0, -diff, 0.0)
 
 
+def _electric(P, eta):
+    """A machine's electric power from its mechanical power (thesis 2.6): motoring (``P > 0``)
+    draws ``P / eta``, generating returns ``P eta``. Written as one division or one product, not
+    as the thesis's ``P eta^-sign(P)``: NumPy computes a power with an array exponent by the
+    CPU's vector library (on AVX-512 it differs from ``1 / eta`` in about 3% of values, in the
+    last bit), which made results depend on the CPU and the scalar and array paths differ."""
+    return _where(P > 0, _div(P, eta), P * eta)
+
+
 def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptions) -> dict[str, np.ndarray]:
     """M/G mechanical and electric powers and the pack power (thesis 2.2, 2.6; formulation §5)."""
     P1 = T_mg1 * omega_s1
@@ -338,8 +343,8 @@ def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptio
     eta1, in1 = lookup2d(p.mg1.efficiency_map, omega_s1, T_mg1, opts.lookup, opts.eff_outside)
     eta2, in2 = lookup2d(p.mg2.efficiency_map, omega_r2, T_mg2, opts.lookup, opts.eff_outside)
     with _quiet(P1):
-        PE1 = P1 * eta1 ** (-_sign(P1))
-        PE2 = P2 * eta2 ** (-_sign(P2))
+        PE1 = _electric(P1, eta1)
+        PE2 = _electric(P2, eta2)
     return {"P_mg1": P1, "P_mg2": P2, "eta_mg1": eta1, "eta_mg2": eta2, "PE_mg1": PE1, "PE_mg2": PE2,
             "P_batt": PE1 + PE2, "maps_inside": in1 & in2}
 
