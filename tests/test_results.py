@@ -113,3 +113,22 @@ def test_compare_reads_a_report_with_fuel_in_gallons(tmp_path):
     with pytest.raises(InputError, match=r"gone/results.json: fuel in gallons.*car.json: cannot read") as e:
         compare([gone])
     assert "\n" not in str(e.value)
+
+
+def test_compare_two_reports_of_the_same_runs(tmp_path):
+    """Two reports of the same cycle, variants and mesh (before and after a change): one row
+    each, and each solve-time ratio against the thesis variant of its own report (by hand)."""
+    from phev_cosim.reports.compare import compare_markdown
+    folders = []
+    for name, t_thesis, t_steer in (("before", 2.0, 10.0), ("after", 1.0, 3.0)):
+        runs = [_run(v, 41, s, 0.2, 0.2, 0.3, 0.3) for v in ("thesis", "steer") for s in (0.8, 0.3)]
+        for r in runs:
+            r["solve_s"] = t_thesis if r["variant"] == "thesis" else t_steer
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "results.json").write_text(json.dumps({"config": {"cycle": "udds"}, "runs": runs}))
+        folders.append(tmp_path / name)
+    c = compare(folders)
+    steer = c[c["variant"] == "steer"].set_index("report")["solve_ratio"]
+    assert len(c) == 4 and steer[str(folders[0])] == pytest.approx(5.0) and steer[str(folders[1])] == pytest.approx(3.0)
+    md = compare_markdown(c, "compare before after")
+    assert f"| {folders[0]} | udds | steer |" in md and f"| {folders[1]} | udds | steer |" in md

@@ -66,7 +66,7 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
             hi, lo = g[g["soc0"] == g["soc0"].max()].iloc[0], g[g["soc0"] == g["soc0"].min()].iloc[0]
             gp = headline.loc[(variant, n)]
             label = _label(cfg, variant)
-            r = {"cycle": cfg["cycle"], "variant": label, "soc_points": int(n),
+            r = {"report": str(f), "cycle": cfg["cycle"], "variant": label, "soc_points": int(n),
                  "ddp_depletion": gp["ddp_depletion"], "fmu_depletion": gp["fmu_depletion"],
                  "ddp_cc_fuel_g": gp["ddp_cc_fuel_g"], "fmu_cc_fuel_g": gp["fmu_cc_fuel_g"],
                  "depletion_gap_pct": gp["depletion_gap_pct"], "cc_fuel_gap_pct": gp["cc_fuel_gap_pct"],
@@ -86,10 +86,13 @@ def compare(folders: list[str | Path], bench_csv: str | Path | None = None) -> p
             rows.append(r)
     df = pd.DataFrame(rows)
     if not df.empty:
-        base = df[df["variant"] == "thesis"].set_index(["cycle", "soc_points"])["solve_s"]
+        # the thesis variant of the same report (two reports may hold the same cycle and mesh)
+        key = ["report", "cycle", "soc_points"]
+        base = df[df["variant"] == "thesis"].drop_duplicates(key).set_index(key)["solve_s"]
         for i, r in df.iterrows():
-            if np.isnan(r["solve_ratio"]) and (r["cycle"], r["soc_points"]) in base.index:
-                df.loc[i, "solve_ratio"] = r["solve_s"] / base.loc[(r["cycle"], r["soc_points"])]
+            k = (r["report"], r["cycle"], r["soc_points"])
+            if np.isnan(r["solve_ratio"]) and k in base.index:
+                df.loc[i, "solve_ratio"] = r["solve_s"] / base.loc[k]
     return df
 
 
@@ -105,9 +108,13 @@ def compare_markdown(df: pd.DataFrame, command: str) -> str:
          "| cycle | variant | SOC pts | DDP depl. | FMU depl. | gap | DDP cc fuel | FMU cc fuel | gap | "
          "h conv. | FMU viol. s | fold s | trace miss s | starts DDP/FMU (0.3) | fallbacks | solve s | x thesis |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    several = "report" in df and df["report"].nunique() > 1
+    if several:          # reports of the same cycle and meshes: say which row is whose
+        L[-2], L[-1] = "| report " + L[-2], "|---" + L[-1]
     for r in df.to_dict("records"):
         nope = "no feasible path"
-        L.append(f"| {r['cycle']} | {r['variant']} | {r['soc_points']} | {f(r['ddp_depletion'], '.4f', nope)} | "
+        lead = f"| {r['report']} " if several else ""
+        L.append(lead + f"| {r['cycle']} | {r['variant']} | {r['soc_points']} | {f(r['ddp_depletion'], '.4f', nope)} | "
                  f"{f(r['fmu_depletion'], '.4f')} | {f(r['depletion_gap_pct'], '+.1f')}% | "
                  f"{f(r['ddp_cc_fuel_g'], '.1f', nope)} | "
                  f"{f(r['fmu_cc_fuel_g'], '.1f')} | {f(r['cc_fuel_gap_pct'], '+.1f')}% | {r['h_converged']} | "
