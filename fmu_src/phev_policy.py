@@ -19,6 +19,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 from phev_cosim.control.policy_data import read_policy_data
 from phev_cosim.control.supervisor import PlantState, Refused, Supervisor
 from phev_cosim.dp.controller import Command, Controller
+from phev_cosim.fmu.exit_guard import install as install_exit_guard
 from phev_cosim.fmu.identity import vehicle_id
 from phev_cosim.fmu.simulator import StepError
 from phev_cosim.fmu.slave_access import GuardedAccess
@@ -37,6 +38,7 @@ class PhevPolicy(GuardedAccess, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        install_exit_guard()         # pythonfmu's C layer would corrupt the host's heap at its exit
         res = self.resources or ""
         params = load_params(os.path.join(res, "vehicle.json"))
         problem, sol, _, info = read_policy_data(os.path.join(res, "policy.zip"), params)

@@ -23,6 +23,7 @@ import os
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from phev_cosim.fmu.exit_guard import install as install_exit_guard
 from phev_cosim.fmu.identity import vehicle_id
 from phev_cosim.fmu.simulator import DEFAULT_H, DEFAULT_INTEGRATOR, PowertrainSimulator, StateError, StepError
 from phev_cosim.fmu.slave_access import GuardedAccess
@@ -43,6 +44,7 @@ class PhevPowertrain(GuardedAccess, Fmi2Slave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        install_exit_guard()         # pythonfmu's C layer would corrupt the host's heap at its exit
         vehicle = os.path.join(self.resources, "vehicle.json") if self.resources else None
         self._params = load_params(vehicle if vehicle and os.path.exists(vehicle) else None)
         # inputs

@@ -163,3 +163,39 @@ def test_a_runners_messages_outlive_another_runner(fmu_path, tmp_path):
     out = p.stdout + p.stderr
     assert p.returncode == 0, out
     assert "refused" in out and "road grade 2 rad at t = 0 s" in out, out
+
+
+EXIT = textwrap.dedent('''
+    import atexit, sys
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    path = sys.argv[1]
+    md = read_model_description(path)
+    before = atexit._ncallbacks()
+    for k in range(3):                 # three instances, each from its own copy of the binary
+        f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=f"i{k}")
+        f.instantiate()
+        f.setupExperiment(startTime=0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        f.doStep(0.0, 1.0)
+        f.terminate()
+        f.freeInstance()
+    from phev_cosim.fmu.exit_guard import loaded_fmu_libraries, release_pythonfmu_state
+    n = len(loaded_fmu_libraries())
+    print("registered", atexit._ncallbacks() > before, "mapped", n >= 1, "released all", release_pythonfmu_state() == n)
+''')
+
+
+def test_the_fmu_guards_its_hosts_exit(fmu_path, tmp_path):
+    """pythonfmu's C layer resets its Python state once more at exit, in freed memory (a heap
+    corruption that aborted a host after its work in 2 of 3 runs of tests/test_grade.py): the
+    slave itself registers, in a host that knows nothing of this package, the early reset at
+    interpreter exit, and the reset reaches every copy of the binary the host still has mapped."""
+    probe = tmp_path / "exit.py"
+    probe.write_text(EXIT)
+    p = subprocess.run([sys.executable, str(probe), str(fmu_path)], capture_output=True, text=True, timeout=120)
+    out = p.stdout + p.stderr
+    assert p.returncode == 0, out
+    assert "registered True mapped True released all True" in out, out

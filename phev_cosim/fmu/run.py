@@ -49,6 +49,7 @@ class FmuRunner:
         )
 
         from ..io import temp_folder
+        from .exit_guard import install as install_exit_guard
 
         self.md = read_model_description(str(self.path))
         # into a folder named after this process, removed on close or, after a kill, by the next run
@@ -75,6 +76,7 @@ class FmuRunner:
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self._unzip,
                              modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName="phev")
         self.fmu.instantiate(loggingOn=self.logging, callbacks=cb)
+        install_exit_guard()           # the FMU's slave does too; this host also runs other FMUs' binaries
         self.t = 0.0
         self._init()
 
