@@ -45,6 +45,9 @@ class Stage:
     next1_w: np.ndarray | None = None    # with interpolation: weight of outer node next1 + 1
     level1: np.ndarray | None = None     # with interpolation: continuous violation (<= 0: met) of
                                          # the outer constraints that ``feasible`` leaves out
+    rise2: np.ndarray | None = None      # optional, with interpolation: an upper bound of
+                                         # ``x2_next - x2`` over every inner node where the inner
+                                         # part is ok (lets the kernel bound a node's cost locally)
 
     def check(self, n1: int, n_u: int, n1_max: int) -> None:
         for name in ("cost", "feasible", "valid", "next1"):
@@ -59,6 +62,8 @@ class Stage:
             raise ValueError("Stage.next1: outer index out of range")
         if self.level1 is not None and (self.level1.shape != (n1, n_u) or np.isnan(self.level1).any()):
             raise ValueError(f"Stage.level1: expected non-NaN values of shape {(n1, n_u)}")
+        if self.rise2 is not None and (self.rise2.shape != (n1, n_u) or np.isnan(self.rise2).any()):
+            raise ValueError(f"Stage.rise2: expected non-NaN values of shape {(n1, n_u)}")
         if self.next1_w is not None:
             w = self.next1_w
             if w.shape != (n1, n_u) or not np.all((w >= 0) & (w <= 1)):
@@ -170,3 +175,13 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                         and np.array_equal(g_np, g_nb)):
                     raise ProblemError(f"inner_numpy_level and inner_numba_level disagree at step {k}, "
                                        f"node {i1}, input {u}")
+        if st.rise2 is not None:
+            # the rise bound must hold on every inner node where the inner part is ok: every input
+            # of the first, middle and last outer node
+            for i1 in sorted({0, n1 // 2, n1 - 1}):
+                x_np, ok_np = problem.inner_numpy(st.aux[i1, :, None, :], x2[None, :], tab[None])[:2]
+                over = np.asarray(ok_np, bool) & (x_np - x2[None, :] > st.rise2[i1, :, None])
+                if over.any():
+                    u, i2 = (int(v[0]) for v in np.nonzero(over))
+                    raise ProblemError(f"problem.stage({k}).rise2 at node {i1}, input {u}: {st.rise2[i1, u]!r}, "
+                                       f"but inner node {i2} rises by {x_np[u, i2] - x2[i2]!r}")

@@ -56,6 +56,23 @@ def _weights_py(v, x, uniform, x0, dx):
     return i, u - i
 
 
+def _below_py(xh, x0, inv_dx, n2, J, pJ, row, mar):
+    """A lower bound of the interpolated ``J`` (row starting at ``row``) at every inner state up
+    to ``xh`` on a uniform mesh (``inv_dx``: one over its spacing): the least of the row's nodes
+    below ``xh`` (``pJ``, the running minimum) and of the interpolant at ``xh``, minus the row's
+    rounding margin ``mar``. The position is taken 1e-8 cells above ``xh``'s, far beyond what
+    rounding and snapping to a node move a position (:data:`ddp.interp.SNAP_EPS`). Branch-free:
+    where a neighbour is infinite the interpolant is NaN or infinite and the nodes' least value
+    is the bound; ``xh`` must not be NaN."""
+    u = (xh - x0) * inv_dx + 1e-8
+    u = min(max(u, 0.0), n2 - 1.0)
+    fl = min(int(u), n2 - 2)
+    a = J[row + fl]
+    v = a + (u - fl) * (J[row + fl + 1] - a)
+    m = pJ[row + fl]
+    return (v if v < m else m) - mar
+
+
 def _deal_py(n, nt):
     """``0..n-1`` dealt round-robin to ``nt`` threads: thread r's contiguous block of a prange over
     the result holds r, r + nt, r + 2 nt, ... (balances rows of very different cost)."""
@@ -72,3 +89,4 @@ snap_sorted = numba.njit(inline="always", cache=True)(_snap_sorted_py)
 deal = numba.njit(cache=True)(_deal_py)
 weights = numba.njit(inline="always", cache=True)(_weights_py)
 lin = numba.njit(inline="always", cache=True)(lin_scalar)
+below = numba.njit(inline="always", cache=True)(_below_py)

@@ -12,6 +12,7 @@ import math
 import numba
 import numpy as np
 
+from .numba_helpers import below as _below
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
 from .numba_helpers import snap_sorted as _snap_sorted
@@ -21,7 +22,8 @@ from .numba_helpers import weights as _weights
 inner_row = None
 inner_level = None
 
-__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_deal", "_lin", "_snap_sorted", "_weights"]
+__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_deal", "_lin", "_snap_sorted",
+           "_weights"]
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -134,7 +136,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, x2vals, tab, J_next, L_next,
            uniform, x0, dx, nt, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
@@ -152,6 +154,14 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, x2vals, tab, J_
     give a feasible level come first by ``LJ``, then the others by ``LL``; each is evaluated on
     the nodes it may still change, and comparisons are lexicographic with the input index, so
     the result equals the in-order choice of :func:`ddp.interp.better`, ties to the lowest input.
+
+    **A local cost bound** (``local``: a uniform inner mesh and the stage's ``rise``, an upper
+    bound of ``x2_next - x2`` over the nodes where the input is deliverable). A node can reach no
+    inner state above ``x2 + rise``, so its interpolated cost-to-go there is at least the least of
+    the next row's nodes below that point and of the row's interpolant at it (the interpolant is
+    monotone between two nodes, and rounding is monotone); that bound, minus the row's margin, is
+    taken per node on the runs the row bounds leave open, and a feasible node is evaluated only
+    where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -159,6 +169,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, x2vals, tab, J_
     # least finite level and cost-to-go of each next outer row, minus a rounding margin
     lmin = np.empty(n1n)
     jmin = np.empty(n1n)
+    marJ = np.empty(n1n)
+    pJ = np.empty(J_next.shape[0] if local else 1)
+    inv_dx = 1.0 / dx
     for r in numba.prange(n1n):
         ml, mj, al, aj = np.inf, np.inf, 0.0, 0.0
         for i in range(r * n2, (r + 1) * n2):
@@ -171,6 +184,13 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, x2vals, tab, J_
                 aj = max(aj, abs(jv))
         lmin[r] = ml - 1e-13 * (al + 1.0)
         jmin[r] = mj - 1e-13 * (aj + 1.0)
+        marJ[r] = 1e-13 * (aj + 1.0)
+        if local:
+            # least cost-to-go of the row's nodes 0..i (inf counts as itself: never below)
+            m = np.inf
+            for i in range(r * n2, (r + 1) * n2):
+                m = min(m, J_next[i])
+                pJ[i] = m
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
@@ -235,50 +255,68 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, x2vals, tab, J_
             if nseg == 0:
                 break                         # the open sets only shrink: nothing can change
             c = cost[i1, u]
-            row = next1[i1, u] * n2
+            r1 = next1[i1, u]
+            row = r1 * n2
             w1 = next1_w[i1, u]
             g1 = level1[i1, u]
+            near = local and w1 == 0.0 and ll <= 0.0
+            dh = rise[i1, u]
+            mJ = marJ[r1]
             for s in range(nseg):
                 a = seg_a[s]
-                b = seg_b[s]
-                inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
-                evals += b - a
-                for i2 in range(a, b):
-                    jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
-                for i2 in range(a, b):
-                    if not ok[i2]:
-                        continue
-                    j = row + jj[i2]
-                    t = tw[i2]
-                    lv = _lin(L_next[j], L_next[j + 1], t)
-                    if w1 > 0.0:
-                        lv = _lin(lv, _lin(L_next[j + n2], L_next[j + n2 + 1], t), w1)
-                    gi = g[i2] if g[i2] > g1 else g1
-                    lc = gi if gi > lv else lv
-                    if lc <= 0.0:
-                        if not (bl[i2] > 0.0):
-                            # both feasible: cost decides, then the lower input
-                            jv = _lin(J_next[j], J_next[j + 1], t)
-                            if w1 > 0.0:
-                                jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
-                            jc = c + jv
-                            if not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
-                                continue
-                        else:
-                            jv = _lin(J_next[j], J_next[j + 1], t)
-                            if w1 > 0.0:
-                                jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
-                            jc = c + jv
-                        bl[i2] = lc
-                        bj[i2] = jc
-                        arg[i2] = u
-                    elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
-                        jv = _lin(J_next[j], J_next[j + 1], t)
+                b0 = seg_b[s]
+                b = b0
+                while a < b0:
+                    if near:
+                        # the next run of this segment that the local bound leaves open
+                        while a < b0 and not (bl[a] > 0.0
+                                              or c + _below(x2vals[a] + dh, x0, inv_dx, n2, J_next, pJ, row, mJ) <= bj[a]):
+                            a += 1
+                        if a == b0:
+                            break
+                        b = a + 1
+                        while b < b0 and (bl[b] > 0.0
+                                          or c + _below(x2vals[b] + dh, x0, inv_dx, n2, J_next, pJ, row, mJ) <= bj[b]):
+                            b += 1
+                    inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
+                    evals += b - a
+                    for i2 in range(a, b):
+                        jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
+                    for i2 in range(a, b):
+                        if not ok[i2]:
+                            continue
+                        j = row + jj[i2]
+                        t = tw[i2]
+                        lv = _lin(L_next[j], L_next[j + 1], t)
                         if w1 > 0.0:
-                            jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
-                        bl[i2] = lc
-                        bj[i2] = c + jv
-                        arg[i2] = u
+                            lv = _lin(lv, _lin(L_next[j + n2], L_next[j + n2 + 1], t), w1)
+                        gi = g[i2] if g[i2] > g1 else g1
+                        lc = gi if gi > lv else lv
+                        if lc <= 0.0:
+                            if not (bl[i2] > 0.0):
+                                # both feasible: cost decides, then the lower input
+                                jv = _lin(J_next[j], J_next[j + 1], t)
+                                if w1 > 0.0:
+                                    jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                                jc = c + jv
+                                if not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
+                                    continue
+                            else:
+                                jv = _lin(J_next[j], J_next[j + 1], t)
+                                if w1 > 0.0:
+                                    jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                                jc = c + jv
+                            bl[i2] = lc
+                            bj[i2] = jc
+                            arg[i2] = u
+                        elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
+                            jv = _lin(J_next[j], J_next[j + 1], t)
+                            if w1 > 0.0:
+                                jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                            bl[i2] = lc
+                            bj[i2] = c + jv
+                            arg[i2] = u
+                    a = b
         for i2 in range(n2):
             out_J[base + i2] = bj[i2]
             out_L[base + i2] = bl[i2]

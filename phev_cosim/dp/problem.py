@@ -134,6 +134,28 @@ def _pack_next(aux, soc, tab):
     return nxt, deliv, lo, hi
 
 
+def pack_rise_max(aux, tab) -> np.ndarray:
+    """An upper bound of ``SOC_next - SOC`` over every SOC node where the power is deliverable,
+    per (engine-speed node, input) (the stage's ``rise2``, which lets the level-set kernel bound
+    a node's cost-to-go by the part of the next row it can reach).
+
+    For a given power the pack current is falling in ``V_oc`` for a discharge and rising for a
+    charge, and rising in ``R`` for both (formulation §5), so its least value over the SOC nodes
+    is at a corner of the box of their ``V_oc`` and ``R``: the greatest ``V_oc`` (a discharge) or
+    the least (a charge), with the least ``R``. A corner that cannot deliver the power means no
+    node can, and no node counts. A forced start drop caps the rise at ``-drop``. The bound is
+    widened by far more than the pack arithmetic's rounding.
+    """
+    P, drop = aux[..., 0], aux[..., 1]
+    voc, rdis, rch, dtq = tab[:, 0], tab[:, 1], tab[:, 2], float(tab[0, 3])
+    dis = P > 0
+    with np.errstate(invalid="ignore"):
+        i_lo = pack_current(np.where(dis, voc.max(), voc.min()), np.where(dis, rdis.min(), rch.min()), P)
+    rise = -np.where(np.isnan(i_lo), 0.0, i_lo) * dtq
+    rise = np.where(drop > 0, np.minimum(rise, -drop), rise)
+    return rise + (1e-12 + 1e-9 * np.abs(rise))
+
+
 def inner_numpy(aux, soc, tab):
     """SOC_next and pack feasibility for arrays (same arithmetic as the numba ``pack_row``)."""
     nxt, deliv, lo, hi = _pack_next(aux, soc, tab)
@@ -383,22 +405,29 @@ class PHEVProblem:
             drop = np.where(m["start"] & self.options.forced_start_soc_drop, self.d_soc, 0.0)
             shape = m["P_batt"].shape
             lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
+            aux = np.stack([m["P_batt"], drop], axis=-1)
             self._chunk = (c0, {
                 "cost": self.step_cost(m["fuel_g"], m["miss_J"]),
                 "feasible": (m["hard_feasible"] if lvl else m["feasible"]) & self.input_valid,
                 "level1": m["speed_margin"] if lvl else None,
                 "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(self.input_case, shape)),
-                "aux": np.stack([m["P_batt"], drop], axis=-1),
+                "aux": aux,
+                "rise2": pack_rise_max(aux, self._pack_tab) if lvl else None,
             })
         c = self._chunk[1]
         i = k - c0
         nxt, w = c["next1_w"]
         return Stage(cost=c["cost"][i], feasible=c["feasible"][i], valid=self.input_valid,
                      next1=nxt[i], aux=c["aux"][i], next1_w=None if w is None else w[i],
-                     level1=None if c["level1"] is None else c["level1"][i])
+                     level1=None if c["level1"] is None else c["level1"][i],
+                     rise2=None if c["rise2"] is None else c["rise2"][i])
 
     def inner_tables(self) -> np.ndarray:
         return pack_tables(self.params, self.inner_grid, self.dt)
+
+    @cached_property
+    def _pack_tab(self) -> np.ndarray:
+        return self.inner_tables()
 
     def terminal_cost(self) -> np.ndarray:
         return np.zeros(len(self.outer_grid) * len(self.inner_grid))   # a PHEV may end anywhere

@@ -1,0 +1,56 @@
+"""The level-set kernel's local cost bound: the pack's rise bound holds on every SOC node (brute
+force), a solve with the bound equals one without it and the NumPy engine bit for bit while
+evaluating fewer pairs, and a rise bound that does not hold is refused by check_problem."""
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ddp import ProblemError, check_problem, solve
+from phev_cosim.dp.problem import MeshSpec, inner_numpy, pack_rise_max
+from phev_cosim.dp.variants import RECOMMENDED
+
+
+def test_pack_rise_bound_holds_on_every_node_and_is_tight(params, udds):
+    """Every (engine-speed node, input) of a few steps, every SOC node: the next SOC rises by no
+    more than the bound where the power is deliverable, and the bound is within 1e-4 of the
+    steepest rise (the corners of the V_oc and R box are that close on this pack's maps)."""
+    prob = RECOMMENDED.problem(params, udds.window(0, 400), MeshSpec(n_s=121))
+    tab = prob.inner_tables()
+    soc = prob.inner_grid.values
+    for k in (30, 150, 260, 390):
+        st = prob.stage(k)
+        x, ok = inner_numpy(st.aux[:, :, None, :], soc[None, None, :], tab[None, None])
+        rise = np.where(ok, x - soc[None, None, :], -np.inf).max(axis=2)
+        bound = pack_rise_max(st.aux, tab)
+        assert np.all(rise <= bound)
+        some = np.isfinite(rise)
+        assert some.sum() > 1000 and np.all(bound[some] - rise[some] < 1e-4)
+
+
+def _without_bound(prob):
+    stage = prob.stage
+    prob.stage = lambda k: replace(stage(k), rise2=None)
+    return prob
+
+
+def test_local_bound_is_exact_and_prunes(params, udds):
+    """The recommended DDP on a window: with the local bound, the same policy, J and L of every
+    step as without it and as the NumPy engine, and fewer pairs evaluated."""
+    make = lambda: RECOMMENDED.problem(params, udds.window(180, 260), MeshSpec(n_s=61, n_T=10))  # noqa: E731
+    with_bound = solve(make(), store_all_c2g=True)
+    without = solve(_without_bound(make()), store_all_c2g=True)
+    numpy = solve(make(), engine="numpy", store_all_c2g=True)
+    for other in (without, numpy):
+        assert np.array_equal(with_bound.policy, other.policy)
+        assert np.array_equal(with_bound.c2g, other.c2g) and np.array_equal(with_bound.level, other.level)
+        assert np.array_equal(with_bound.c2g0, other.c2g0)
+    assert with_bound.meta["pairs_evaluated"] < 0.9 * without.meta["pairs_evaluated"]
+
+
+def test_a_rise_bound_that_does_not_hold_is_refused(params, udds):
+    prob = RECOMMENDED.problem(params, udds.window(180, 200), MeshSpec(n_s=41, n_T=5))
+    stage = prob.stage
+    prob.stage = lambda k: replace(stage(k), rise2=stage(k).rise2 - 0.01)   # 0.01 SOC too low
+    with pytest.raises(ProblemError, match="rise2 at node"):
+        check_problem(prob)
