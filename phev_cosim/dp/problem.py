@@ -20,6 +20,7 @@ from ddp.interp import inner_weights
 from ..errors import InputError
 from ..model.battery import pack_current, pack_maps
 from ..model.cycles import DriveCycle
+from ..model.pair import pair_model
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
 from ..sources import solution_source_hash
@@ -310,6 +311,53 @@ class PHEVProblem:
         A steered engine goes from the node nearest each ``w_on`` to the input's next node."""
         nu = self.n_inputs
         n_run = 0 if w_on is None else len(w_on)
+        w_next = None
+        if n_run and self.speed_steps:
+            i_w = np.maximum(self.outer_grid.snap(np.asarray(w_on, float)), 1)
+            w_next = self.steer_target(i_w, np.arange(1, nu)[None, :])
+        compiled = None if signals else self._compiled_model
+        if compiled is not None:
+            out = self._compiled_blocks(compiled, v, a, w_on, with_off, w_next, grade)
+        else:
+            out = self._numpy_blocks(v, a, w_on, with_off, w_next, signals, grade)
+        if self.speed_steps:
+            # a steered step lands exactly on its engine-speed node: the next-speed limits are
+            # met or not, with no boundary between nodes for a level to resolve (and a limit
+            # node met with margin exactly 0 would blend into its neighbours' levels)
+            out["hard_feasible"] = out["feasible"].copy()
+            out["speed_margin"][:] = -1.0
+        return out
+
+    @cached_property
+    def _compiled_model(self):
+        """``(pair_kernels, PairModel)`` when the compiled pair model can make the stage tables
+        here (numba importable, NumPy's power reproduced: :func:`pair_kernels.power_kind`), else None."""
+        try:
+            from . import pair_kernels
+        except ImportError:             # no numba: the NumPy model makes the tables
+            return None
+        kind = pair_kernels.power_kind()
+        if kind is None:
+            return None
+        return pair_kernels, pair_model(self.params, self.options, self.dt).with_power(kind)
+
+    def _compiled_blocks(self, compiled, v, a, w_on, with_off, w_next, grade) -> dict[str, np.ndarray]:
+        """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy
+        model, in :meth:`_numpy_blocks`)."""
+        kernels, model = compiled
+        n_t = np.shape(v)[0]
+        # the road's angle as the array model sees it: cos 1 and sin 0 on a flat road give the
+        # flat arithmetic exactly; NumPy's own cos and sin
+        th = np.broadcast_to(np.asarray(grade, dtype=float).reshape(-1) if np.ndim(grade) else grade, (n_t,))
+        w = np.zeros(0) if w_on is None else np.asarray(w_on, dtype=float).reshape(-1)
+        wt = np.zeros((len(w), self.n_inputs - 1)) if w_next is None else w_next
+        return kernels.stage_tables(model, np.reshape(v, -1), np.reshape(a, -1), np.cos(th), np.sin(th), w, with_off,
+                                    self.input_torque[1], wt)
+
+    def _numpy_blocks(self, v, a, w_on, with_off, w_next, signals, grade) -> dict[str, np.ndarray]:
+        """:meth:`mechanical_blocks`'s tables (and any ``signals``) from the array model, block by block."""
+        nu = self.n_inputs
+        n_run = 0 if w_on is None else len(w_on)
         shape = (np.shape(v)[0], int(with_off) + n_run, nu)
         out = {name: np.zeros(shape, bool if name in ("feasible", "hard_feasible", "start") else float)
                for name in self._TABLE_FIELDS + signals}
@@ -317,13 +365,9 @@ class PHEVProblem:
         blocks = []
         if with_off:
             blocks += [(OFF2OFF, slice(0, 1), slice(0, 1), 0.0, 0.0), (OFF2ON, slice(0, 1), slice(1, 2), 0.0, 0.0)]
-        w_next = None
         if n_run:
             blocks += [(ON2OFF, slice(r0, r0 + n_run), slice(0, 1), w_on, 0.0),
                        (ON2ON, slice(r0, r0 + n_run), slice(1, nu), w_on, self.input_torque[1, None, 1:])]
-            if self.speed_steps:
-                i_w = np.maximum(self.outer_grid.snap(np.asarray(w_on, float)), 1)
-                w_next = self.steer_target(i_w, np.arange(1, nu)[None, :])
         for case, rows, cols, w, T_e in blocks:
             m = ddp_mechanical_step(self.params, case, w, T_e, v, a, self.dt, self.options,
                                     omega_next=w_next if case == ON2ON else None, grade=grade)
@@ -332,12 +376,6 @@ class PHEVProblem:
                 out[name][:, rows, cols] = np.broadcast_to(getattr(m, name), blk)
             for name in signals:
                 out[name][:, rows, cols] = np.broadcast_to(m.signals[name], blk)
-        if self.speed_steps:
-            # a steered step lands exactly on its engine-speed node: the next-speed limits are
-            # met or not, with no boundary between nodes for a level to resolve (and a limit
-            # node met with margin exactly 0 would blend into its neighbours' levels)
-            out["hard_feasible"] = out["feasible"].copy()
-            out["speed_margin"][:] = -1.0
         return out
 
     def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:

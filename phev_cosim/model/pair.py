@@ -1,0 +1,384 @@
+"""One pair of a DDP step in scalars: the SOC-free step of one (case, engine speed, engine torque,
+next engine speed) at one (speed, acceleration, grade) (formulation §3-§7).
+
+The same equations, in the same order of operations, as :func:`powertrain.ddp_mechanical_step`
+over arrays, written for one pair with floats, ints and small arrays only, so that numba compiles
+them for the DDP's stage tables (:mod:`phev_cosim.dp.pair_kernels`) while they still run as plain
+Python. The array model stays the source of every signal (the forward pass, the FMU); this one
+gives only what a stage needs, equal to the last bit (``tests/test_pair.py``).
+
+Inputs are built once from :class:`Params` and :class:`ModelOptions` by :func:`pair_model`: a flat
+float array of constants (indices ``_...`` below), an int array of switches, the engine's
+maximum-torque polynomial and the three maps packed in one array.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import Map2D, Params
+
+OFF2OFF, OFF2ON, ON2OFF, ON2ON = 0, 1, 2, 3     # as in powertrain
+_LOOKUP_CODE = {"nearest": 0, "matlab_star": 1, "linear": 2}
+
+# flat constants (``PairModel.par``)
+(_DT, _R, _S, _RPS, _K, _RTIRE, _M, _CROLL, _MG, _CCW, _CAERO, _IE, _IMG1, _IP2, _IPF, _K1, _RSI1, _NRS,
+ _WREV, _KE_REV, _HALF_IE, _HALF_IMG1, _HALF_IP2, _FUEL_START, _FUEL_STOP, _FUEL_IDLE,
+ _M1_TMIN, _M1_TMAX, _M1_PMIN, _M1_PMAX, _M1_SMIN, _M1_SMAX, _M1_SRANGE,
+ _M2_TMIN, _M2_TMAX, _M2_PMIN, _M2_PMAX, _M2_PMIN_TOL, _M2_PMAX_TOL,
+ _B_PMIN, _B_PMAX, _E_WMIN, _E_WMAX, _E_WRANGE, _E_TMAX, _EFF_OUT, _FUEL_OUT, _N_PAR) = range(48)
+# switches (``PairModel.flags``)
+_F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _F_POWER, _N_FLAGS = range(9)
+
+_P_TOL = 1e-6       # W, as powertrain's M/G2 power tolerance
+_BISECTIONS = 24    # as powertrain's pack-limited M/G2 bisection
+
+
+@dataclass(frozen=True, eq=False)
+class PairModel:
+    """Everything :func:`pair_step` reads, as two arrays and the switches: ``par`` the constants
+    (indices ``_...``), ``flags`` the switches, ``tab`` the maximum-torque polynomial and the
+    three maps packed (M/G1 efficiency, M/G2 efficiency, fuel rate; :func:`_pack`), so that
+    compiled code passes few arrays from call to call."""
+
+    par: np.ndarray
+    flags: np.ndarray
+    tab: np.ndarray
+
+    def with_power(self, kind: int) -> PairModel:
+        """The same model with the power rule ``kind`` (see :func:`array_power`)."""
+        flags = self.flags.copy()
+        flags[_F_POWER] = kind
+        return PairModel(self.par, flags, self.tab)
+
+
+#: ``tab`` layout: a header of 16 numbers (polynomial offset and length, then per map its speed
+#: axis offset and length, torque axis offset and length), then the data; map k = 0, 1, 2
+_HEAD = 16
+MG1, MG2, FUEL = 0, 1, 2
+
+
+def _pack(poly, maps: tuple[Map2D, ...]) -> np.ndarray:
+    head = np.zeros(_HEAD)
+    parts = [np.asarray(poly, dtype=np.float64)]
+    pos = _HEAD
+    head[0], head[1] = pos, len(poly)
+    pos += len(poly)
+    for k, m in enumerate(maps):
+        ns, nt = len(m.speed), len(m.torque)
+        head[2 + 4 * k: 6 + 4 * k] = pos, ns, pos + ns, nt      # z follows the torque axis
+        parts += [np.asarray(m.speed, dtype=np.float64), np.asarray(m.torque, dtype=np.float64),
+                  np.asarray(m.z, dtype=np.float64).ravel()]
+        pos += ns + nt + ns * nt
+    return np.concatenate([head] + parts)
+
+
+def pair_model(p: Params, opts, dt: float) -> PairModel:
+    """The scalar model's inputs for vehicle ``p``, model switches ``opts`` (a
+    :class:`~phev_cosim.model.powertrain.ModelOptions`) and step ``dt``. Each constant is the
+    expression the array model evaluates on Python floats, so that both round alike."""
+    veh, t, e, m1, m2, b = p.vehicle, p.transmission, p.engine, p.mg1, p.mg2, p.battery
+    par = np.zeros(_N_PAR)
+    R, S = t.R, t.S
+    vals = {
+        _DT: dt, _R: R, _S: S, _RPS: R + S, _K: t.K, _RTIRE: veh.R_tire, _M: veh.m,
+        _CROLL: veh.mu_roll * veh.m * veh.g, _MG: veh.m * veh.g, _CCW: veh.Cw / veh.R_tire,
+        _CAERO: 0.5 * veh.rho_air * veh.A_fr * veh.C_d,
+        _IE: t.I_e, _IMG1: t.I_mg1, _IP2: p.I_prime_mg2, _IPF: p.I_prime_f,
+        _K1: (R + S) / S * t.I_mg1 / t.I_e, _RSI1: R / S * t.I_mg1, _NRS: -(R / S),
+        _WREV: e.omega_rev, _KE_REV: 0.5 * t.I_e * e.omega_rev ** 2,
+        _HALF_IE: 0.5 * t.I_e, _HALF_IMG1: 0.5 * t.I_mg1, _HALF_IP2: 0.5 * p.I_prime_mg2,
+        _FUEL_START: e.fuel_start * 1.0, _FUEL_STOP: e.fuel_stop * 1.0, _FUEL_IDLE: e.fuel_idle,
+        _M1_TMIN: m1.T_min, _M1_TMAX: m1.T_max, _M1_PMIN: m1.P_min, _M1_PMAX: m1.P_max,
+        _M1_SMIN: m1.speed_min, _M1_SMAX: m1.speed_max, _M1_SRANGE: m1.speed_max - m1.speed_min,
+        _M2_TMIN: m2.T_min, _M2_TMAX: m2.T_max, _M2_PMIN: m2.P_min, _M2_PMAX: m2.P_max,
+        _M2_PMIN_TOL: m2.P_min - _P_TOL, _M2_PMAX_TOL: m2.P_max + _P_TOL,
+        _B_PMIN: b.P_min, _B_PMAX: b.P_max,
+        _E_WMIN: e.omega_min, _E_WMAX: e.omega_max, _E_WRANGE: e.omega_max - e.omega_min, _E_TMAX: e.T_max,
+        _EFF_OUT: opts.eff_outside, _FUEL_OUT: opts.fuel_outside,
+    }
+    for i, x in vals.items():
+        par[i] = x
+    flags = np.zeros(_N_FLAGS, dtype=np.int64)
+    flags[_F_LOOKUP] = _LOOKUP_CODE[opts.lookup]
+    flags[_F_MID_V], flags[_F_MID_W] = opts.mid_step_speed, opts.mid_step_engine_speed
+    flags[_F_STEER], flags[_F_TRACE] = opts.steer, opts.trace_miss
+    flags[_F_KE], flags[_F_SAT_STOP] = opts.standstill_ke_rule, opts.mg2_saturation_in_stop
+    return PairModel(par, flags, _pack(e.max_torque_polynomial, (m1.efficiency_map, m2.efficiency_map,
+                                                                  e.fuel_rate_map)))
+
+
+# --- arithmetic as NumPy's -------------------------------------------------------------------
+
+def array_power(x: float, y: float, kind: int) -> float:
+    """``x ** y`` as NumPy's float64 array power gives it (formulation §5, the M/G electric power
+    ``P eta^-sign(P)``). NumPy's array loop uses a SIMD ``pow`` on some machines and the C
+    library's on others, and either can differ from ``1 / x`` in the last bit; in plain Python
+    this asks NumPy itself. ``kind`` names the rule for the compiled form (0: the C library's
+    ``pow``, 1: NumPy's SIMD one; :mod:`phev_cosim.dp.pair_kernels` overloads this function)."""
+    return float(np.power(np.array([x]), np.array([y]))[0])
+
+
+def _div(a: float, b: float) -> float:
+    """``a / b`` with IEEE results (a NumPy division under ``errstate``), also in plain Python."""
+    if b != 0.0:
+        return a / b
+    if a != a or a == 0.0:
+        return math.nan
+    return math.copysign(math.inf, a) * math.copysign(1.0, b)
+
+
+def _max(a: float, b: float) -> float:
+    """``np.maximum`` of two floats: NaN if either is NaN."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+def _finite(x: float) -> bool:
+    return not (x != x or x == math.inf or x == -math.inf)
+
+
+def _neg_sign(x: float) -> float:
+    """``-np.sign(x)``."""
+    if x > 0.0:
+        return -1.0
+    if x < 0.0:
+        return 1.0
+    if x == 0.0:
+        return -0.0
+    return math.nan
+
+
+def polyval(tab: np.ndarray, x: float) -> float:
+    """The maximum-torque polynomial at ``x`` by Horner's rule from 0.0, as ``powertrain._polyval``."""
+    r = 0.0
+    o = int(tab[0])
+    for i in range(o, o + int(tab[1])):
+        r = r * x + tab[i]
+    return r
+
+
+# --- map look-ups (formulation §5-§6; the rules of :mod:`phev_cosim.model.maps`) ---------------
+
+def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, float, bool]:
+    """Where ``x`` falls on the axis ``tab[o:o+n]``: ``(index, weight, inside)``. Nearest
+    (``maps.nearest_index``: ties upward) and MATLAB star (``maps.star_index``) give the node, linear
+    (``maps._bracket``) the lower node and the weight of the upper one; searches as
+    ``np.searchsorted`` (NaN after every number)."""
+    a0, an = tab[o], tab[o + n - 1]
+    inside = (x >= a0) and (x <= an)
+    if rule == 1:
+        u = 1.0 + (x - a0) / (an - a0) * (n - 1)
+        inside = (u >= 0.5) and (u < n + 0.5)
+        idx = int(math.floor((u if inside else 1.0) + 0.5)) - 1
+        return min(max(idx, 0), n - 1), 0.0, inside
+    right = rule == 2
+    xc = x
+    if right and x == x:                # np.clip to the axis (NaN stays NaN)
+        xc = a0 if x < a0 else (an if x > an else x)
+    lo, hi = 0, n
+    if xc != xc:
+        lo = n
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        am = tab[o + mid]
+        if am < xc or (right and am == xc):
+            lo = mid + 1
+        else:
+            hi = mid
+    if right:
+        i = min(max(lo - 1, 0), n - 2)
+        return i, (xc - tab[o + i]) / (tab[o + i + 1] - tab[o + i]), inside
+    i = min(max(lo, 1), n - 1)
+    lower = (x - tab[o + i - 1]) < (tab[o + i] - x)
+    return i - (1 if lower else 0), 0.0, inside
+
+
+def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int, outside: float) -> tuple[float, bool]:
+    """``maps.lookup2d`` of map ``k`` (MG1, MG2, FUEL) for one query; ``rule`` 0 nearest,
+    1 matlab_star, 2 linear."""
+    h = 2 + 4 * k
+    so, ns, to, nt = int(tab[h]), int(tab[h + 1]), int(tab[h + 2]), int(tab[h + 3])
+    zo = to + nt
+    i, wi, a = _axis(tab, so, ns, speed, rule)
+    j, wj, b = _axis(tab, to, nt, torque, rule)
+    if rule == 2:
+        r0, r1 = zo + i * nt + j, zo + (i + 1) * nt + j
+        val = ((1 - wi) * ((1 - wj) * tab[r0] + wj * tab[r0 + 1])
+               + wi * ((1 - wj) * tab[r1] + wj * tab[r1 + 1]))
+        return val, a and b
+    return (tab[zo + i * nt + j] if (a and b) else outside), a and b
+
+
+# --- the pair ----------------------------------------------------------------------------
+
+def _mg2_power(par, flags, tab, T_mg2, omega_r2):
+    """M/G2's mechanical and electric power (thesis 2.2, 2.6)."""
+    P2 = T_mg2 * omega_r2
+    eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, flags[_F_LOOKUP], par[_EFF_OUT])
+    return P2, P2 * array_power(eta2, _neg_sign(P2), flags[_F_POWER])
+
+
+def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
+    """The stage fields of one pair (formulation §4-§7, "the SOC-free split"): ``(P_batt, fuel_g,
+    miss_J, omega_ce_next, speed_margin, feasible, hard_feasible, start)``, as
+    :func:`powertrain.ddp_mechanical_step` gives them for one element (NaN-free).
+
+    ``case`` OFF2OFF..ON2ON from engine speed ``w0`` at torque ``T_e``; ``w_target`` is the next
+    engine speed of a steered ON2ON (ignored otherwise); ``v0, a`` the step's start speed and
+    acceleration; ``cos_g, sin_g`` the cosine and sine of the road's angle (1 and 0 when flat,
+    which is the flat road's arithmetic exactly; computed by the caller with NumPy).
+    """
+    dt, R, S, RpS, K = par[_DT], par[_R], par[_S], par[_RPS], par[_K]
+    I_e, I_mg1, Ip2 = par[_IE], par[_IMG1], par[_IP2]
+    rule = flags[_F_LOOKUP]
+    mid_v, mid_w = flags[_F_MID_V] != 0, flags[_F_MID_W] != 0
+    on = case == ON2ON
+    steered = flags[_F_STEER] != 0 and on
+    v = v0 + 0.5 * a * dt if mid_v else v0
+    # the engine speed a start, a stop and a steered step are set to (formulation §4)
+    if case == OFF2ON:
+        wdot_forced = par[_WREV] / dt
+    elif case == ON2OFF:
+        wdot_forced = -w0 / dt
+    elif steered:
+        wdot_forced = (w_target - w0) / dt
+    else:
+        wdot_forced = 0.0
+    w = w0
+    if mid_w:       # booked at the mean of the two ends (formulation §7, "Booking a step")
+        w_end = par[_WREV] if case == OFF2ON else ((w_target if steered else w0) if on else 0.0)
+        w = 0.5 * (w0 + w_end)
+    # road load (formulation §3)
+    f_roll = par[_CROLL] * cos_g + par[_MG] * sin_g if v != 0 else 0.0
+    f_road = f_roll + par[_CCW] * v + par[_CAERO] * v * v
+    T_road = par[_RTIRE] * f_road
+    P_dem = (f_road + par[_M] * a) * v
+    omega_r2 = K * v / par[_RTIRE]
+    omega_r2_dot = K * a / par[_RTIRE]
+    # shaft dynamics (formulation §4; A.5-A.8)
+    T_e = T_e if on else 0.0
+    omega_s1 = (RpS * w - R * omega_r2) / S
+    if case == OFF2OFF:
+        omega_s1_dot = par[_NRS] * omega_r2_dot
+        den = S * omega_s1 - R * omega_r2
+        num = (I_mg1 * omega_s1_dot * omega_s1 + Ip2 * omega_r2_dot * omega_r2 + T_road * omega_r2 / K - P_dem)
+        F = 0.0 if omega_r2 == 0 else _div(num, den)
+        omega_ce_dot = 0.0
+        T_mg1 = I_mg1 * omega_s1_dot - F * S
+    elif on and not steered:
+        k1, rsi1, Ipf = par[_K1], par[_RSI1], par[_IPF]
+        den = Ipf * omega_s1 + R * omega_r2
+        num = (T_e * w + k1 * T_e * omega_s1 - rsi1 * omega_s1 * omega_r2_dot + Ip2 * omega_r2 * omega_r2_dot
+               + T_road * omega_r2 / K - P_dem)
+        F = _div(num, den)
+        T_mg1 = k1 * T_e - rsi1 * omega_r2_dot - Ipf * F
+        omega_ce_dot = (T_e - F * RpS) / I_e
+        omega_s1_dot = (T_mg1 + F * S) / I_mg1
+    else:
+        F = (T_e - I_e * wdot_forced) / RpS
+        omega_s1_dot = (RpS * wdot_forced - R * omega_r2_dot) / S
+        omega_ce_dot = wdot_forced
+        T_mg1 = I_mg1 * omega_s1_dot - F * S
+    T_star = Ip2 * omega_r2_dot + T_road / K + (F * R if case == OFF2OFF else -F * R)
+    # M/G2 saturation (formulation §4, §6 "Trace miss")
+    T_mg2 = par[_M2_TMIN] if T_star < par[_M2_TMIN] else T_star
+    if T_mg2 * omega_r2 < par[_M2_PMIN] and omega_r2 != 0:
+        T_mg2 = par[_M2_PMIN] / omega_r2
+    if case == ON2OFF and flags[_F_SAT_STOP] == 0:
+        T_mg2 = T_star
+    trace = flags[_F_TRACE] != 0
+    top = par[_M2_PMAX] / omega_r2 if omega_r2 * par[_M2_TMAX] > par[_M2_PMAX] else par[_M2_TMAX]
+    if trace and T_mg2 > top:
+        T_mg2 = top
+    diff = T_mg2 - T_star
+    T_miss = K * (-diff if diff < 0 else 0.0)
+    # electric powers (thesis 2.2, 2.6; formulation §5)
+    P1 = T_mg1 * omega_s1
+    eta1, _ = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
+    PE1 = P1 * array_power(eta1, _neg_sign(P1), flags[_F_POWER])
+    P2, PE2 = _mg2_power(par, flags, tab, T_mg2, omega_r2)
+    P_batt = PE1 + PE2
+    if trace:
+        if P_batt > par[_B_PMAX] and T_mg2 > 0 and case != OFF2ON:
+            # the pack's discharge limit caps M/G2's drive (formulation §6): bisection on its torque
+            lo, hi = 0.0, T_mg2
+            for _ in range(_BISECTIONS):
+                mid = 0.5 * (lo + hi)
+                if PE1 + _mg2_power(par, flags, tab, mid, omega_r2)[1] > par[_B_PMAX]:
+                    hi = mid
+                else:
+                    lo = mid
+            T_mg2 = lo
+            P2, PE2 = _mg2_power(par, flags, tab, T_mg2, omega_r2)
+            P_batt = PE1 + PE2
+        short = T_star - T_mg2
+        T_miss = K * (short if short > 0 else 0.0)
+    # fuel (formulation §6)
+    if on:
+        fuel_rate, _ = lookup(tab, FUEL, w, T_e, rule, par[_FUEL_OUT])
+        fuel_rate = _max(fuel_rate, par[_FUEL_IDLE])
+    elif case == OFF2ON:
+        fuel_rate = par[_FUEL_START]
+    elif case == ON2OFF:
+        fuel_rate = par[_FUEL_STOP]
+    else:
+        fuel_rate = 0.0
+    P_miss = T_miss * omega_r2 / K
+    # the constraints at the instant (formulation §6)
+    v_mg1_torque = T_mg1 < par[_M1_TMIN] or T_mg1 > par[_M1_TMAX]
+    v_mg1_power = P1 < par[_M1_PMIN] or P1 > par[_M1_PMAX]
+    v_mg1_speed = omega_s1 < par[_M1_SMIN] or omega_s1 > par[_M1_SMAX]
+    v_mg2 = (T_mg2 < par[_M2_TMIN] or T_mg2 > par[_M2_TMAX]
+             or P2 < par[_M2_PMIN_TOL] or P2 > par[_M2_PMAX_TOL])
+    v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > polyval(tab, w))
+    v_engine_speed = (on or case == ON2OFF) and (w < par[_E_WMIN] or w > par[_E_WMAX])
+    v_nonfinite = not (_finite(F) and _finite(T_mg1) and _finite(T_mg2) and _finite(omega_ce_dot)
+                       and _finite(omega_s1_dot) and _finite(P_batt) and _finite(fuel_rate))
+    # the step's end (formulation §7)
+    if case == OFF2ON:
+        w_next = par[_WREV]
+    elif on:
+        w_next = w_target if steered else w0 + omega_ce_dot * dt
+    else:
+        w_next = 0.0
+    omega_r2_next = omega_r2 + omega_r2_dot * (0.5 * dt if mid_v else dt)
+    if mid_v or mid_w:
+        omega_s1_next = (RpS * w_next - R * omega_r2_next) / S
+    else:
+        omega_s1_next = omega_s1 + omega_s1_dot * dt
+    if flags[_F_KE] != 0 and v == 0 and (case == OFF2OFF or case == OFF2ON):
+        # the standstill rule (formulation §6, artefact 2): twice the kinetic energy at step end
+        ke_e = par[_KE_REV] if case == OFF2ON else par[_HALF_IE] * (w_next * w_next)
+        ke = (ke_e + par[_HALF_IMG1] * (omega_s1_next * omega_s1_next)
+              + par[_HALF_IP2] * (omega_r2_next * omega_r2_next))
+        P_batt = 2.0 / dt * ke
+    v_batt = case != OFF2ON and (P_batt < par[_B_PMIN] or P_batt > par[_B_PMAX])
+    if mid_w:       # the limits at both ends of a step booked at mid-step (formulation §7)
+        v_engine_torque = v_engine_torque or (on and (T_e > polyval(tab, w0) or T_e > polyval(tab, w_next)))
+        omega_s1_0 = (RpS * w0 - R * (K * v0 / par[_RTIRE])) / S
+        v_engine_speed = (on or case == ON2OFF) and (w0 < par[_E_WMIN] or w0 > par[_E_WMAX])
+        v_mg1_speed = v_mg1_speed or omega_s1_0 < par[_M1_SMIN] or omega_s1_0 > par[_M1_SMAX]
+        for w1 in (omega_s1_0, omega_s1_next):
+            P1w = T_mg1 * w1
+            v_mg1_power = v_mg1_power or P1w < par[_M1_PMIN] or P1w > par[_M1_PMAX]
+    hard = not (v_mg1_torque or v_mg1_power or v_mg1_speed or v_mg2 or v_batt or v_engine_torque
+                or v_engine_speed)
+    margin = _max(par[_M1_SMIN] - omega_s1_next, omega_s1_next - par[_M1_SMAX]) / par[_M1_SRANGE]
+    if on:
+        margin = _max(margin, _max(par[_E_WMIN] - w_next, w_next - par[_E_WMAX]) / par[_E_WRANGE])
+    v_mg1_speed = v_mg1_speed or omega_s1_next < par[_M1_SMIN] or omega_s1_next > par[_M1_SMAX]
+    v_engine_speed = v_engine_speed or (on and (w_next < par[_E_WMIN] or w_next > par[_E_WMAX]))
+    bad = not (_finite(w_next) and _finite(P_batt))
+    v_nonfinite = v_nonfinite or bad
+    feasible = not (v_mg1_torque or v_mg1_power or v_mg1_speed or v_mg2 or v_batt or v_engine_torque
+                    or v_engine_speed or v_nonfinite)
+    hard = hard and not v_nonfinite and _finite(margin)
+    return ((0.0 if bad else P_batt), (fuel_rate if _finite(fuel_rate) else 0.0) * dt,
+            (P_miss if _finite(P_miss) else 0.0) * dt, (w0 if bad else w_next),
+            (margin if _finite(margin) else 0.0), feasible, hard, case == OFF2ON)
