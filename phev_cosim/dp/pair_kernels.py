@@ -76,6 +76,43 @@ def _simd_pow(typingctx, x, y):
     return types.float64(types.float64, types.float64), codegen
 
 
+@intrinsic
+def _simd_pow2(typingctx, x1, y1, x2, y2):
+    def codegen(context, builder, signature, args):
+        vec = ir.VectorType(ir.DoubleType(), 8)
+        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(vec, [vec, vec]), _SIMD_POW)
+        ones, l0, l1 = ir.Constant(vec, [1.0] * 8), ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), 1)
+        vx = builder.insert_element(builder.insert_element(ones, args[0], l0), args[2], l1)
+        vy = builder.insert_element(builder.insert_element(ones, args[1], l0), args[3], l1)
+        r = builder.call(fn, [vx, vy])
+        return context.make_tuple(builder, signature.return_type, [builder.extract_element(r, l0),
+                                                                    builder.extract_element(r, l1)])
+    return types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64, types.float64), codegen
+
+
+@intrinsic
+def _borrowed(typingctx, arr):
+    """A view of ``arr`` without its reference count (no meminfo): the pair model's helpers are
+    called many times a pair with the same few arrays, and counting each of those references
+    (an atomic operation) cost more than the physics. Only for arrays that outlive the call."""
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        context.populate_array(out, data=src.data, shape=src.shape, strides=src.strides, itemsize=src.itemsize,
+                               meminfo=None)
+        return out._getvalue()
+    return arr(arr), codegen
+
+
+@overload(pair.array_power2)
+def _array_power2(x1, y1, x2, y2, kind):
+    def impl(x1, y1, x2, y2, kind):
+        if kind == 1:
+            return _simd_pow2(x1, y1, x2, y2)
+        return _libm_pow(x1, y1), _libm_pow(x2, y2)
+    return impl
+
+
 @overload(pair.array_power)
 def _array_power(x, y, kind):
     def impl(x, y, kind):
@@ -84,7 +121,8 @@ def _array_power(x, y, kind):
 
 
 for _fn in (pair._div, pair._max, pair._finite, pair._neg_sign, pair.polyval, pair._axis, pair.lookup,
-            pair._mg2_power, pair.pair_step):
+            pair._over_limit, pair.booked_engine_speed, pair.fuel_rate,
+            pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy")(_fn)
 
 #: the pair model's source: part of the compiled driver's cache key
@@ -94,23 +132,27 @@ _SOURCE_TAG = hashlib.sha256(inspect.getsource(pair).encode()).hexdigest()
 def _make_driver(tag: str):
     @numba.njit(cache=True, error_model="numpy")
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
-        """Every evaluated pair of every row and time (the layout of mechanical_blocks)."""
+        """Every evaluated pair of every row and step (the layout of mechanical_blocks)."""
         if len(tag) == 0:       # the tag only keys the cache
             return
+        par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
-        for t in range(n_t):
-            for r in range(r0 + n_run):
-                ncol = 2 if r < r0 else nu
-                for j in range(ncol):
-                    if r < r0:
-                        case, w0, T_e, wt = (pair.OFF2OFF if j == 0 else pair.OFF2ON), 0.0, 0.0, 0.0
-                    else:
-                        w0 = w_on[r - r0]
-                        case = pair.ON2OFF if j == 0 else pair.ON2ON
-                        T_e = 0.0 if j == 0 else torque[j]
-                        wt = 0.0 if j == 0 else w_target[r - r0, j - 1]
-                    res = pair.pair_step(par, flags, tab, case, w0, T_e, wt, v[t], a[t], cos_g[t], sin_g[t])
+        for r in range(r0 + n_run):
+            for j in range(2 if r < r0 else nu):
+                if r < r0:
+                    case, w0, T_e, wt = (pair.OFF2OFF if j == 0 else pair.OFF2ON), 0.0, 0.0, 0.0
+                else:
+                    w0 = w_on[r - r0]
+                    case = pair.ON2OFF if j == 0 else pair.ON2ON
+                    T_e = 0.0 if j == 0 else torque[j]
+                    wt = 0.0 if j == 0 else w_target[r - r0, j - 1]
+                # what does not depend on the step: once for all steps
+                w = pair.booked_engine_speed(par, flags, case, w0, wt)
+                fuel = pair.fuel_rate(par, flags, tab, case, w, T_e if case == pair.ON2ON else 0.0)
+                for t in range(n_t):
+                    res = pair.pair_step_fuel(par, flags, tab, case, w0, T_e, wt, v[t], a[t], cos_g[t], sin_g[t],
+                                              w, fuel)
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
                     out_f[2, t, r, j] = res[2]

@@ -121,6 +121,12 @@ def array_power(x: float, y: float, kind: int) -> float:
     return float(np.power(np.array([x]), np.array([y]))[0])
 
 
+def array_power2(x1: float, y1: float, x2: float, y2: float, kind: int) -> tuple[float, float]:
+    """:func:`array_power` of two pairs at once (compiled: one SIMD call for both)."""
+    r = np.power(np.array([x1, x2]), np.array([y1, y2]))
+    return float(r[0]), float(r[1])
+
+
 def _div(a: float, b: float) -> float:
     """``a / b`` with IEEE results (a NumPy division under ``errstate``), also in plain Python."""
     if b != 0.0:
@@ -168,8 +174,7 @@ def polyval(tab: np.ndarray, x: float) -> float:
 def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, float, bool]:
     """Where ``x`` falls on the axis ``tab[o:o+n]``: ``(index, weight, inside)``. Nearest
     (``maps.nearest_index``: ties upward) and MATLAB star (``maps.star_index``) give the node, linear
-    (``maps._bracket``) the lower node and the weight of the upper one; searches as
-    ``np.searchsorted`` (NaN after every number)."""
+    (``maps._bracket``) the lower node and the weight of the upper one."""
     a0, an = tab[o], tab[o + n - 1]
     inside = (x >= a0) and (x <= an)
     if rule == 1:
@@ -181,6 +186,7 @@ def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, fl
     xc = x
     if right and x == x:                # np.clip to the axis (NaN stays NaN)
         xc = a0 if x < a0 else (an if x > an else x)
+    # np.searchsorted: the count of nodes below (right: not above) the query; NaN after every node
     lo, hi = 0, n
     if xc != xc:
         lo = n
@@ -217,11 +223,46 @@ def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int, outs
 
 # --- the pair ----------------------------------------------------------------------------
 
-def _mg2_power(par, flags, tab, T_mg2, omega_r2):
-    """M/G2's mechanical and electric power (thesis 2.2, 2.6)."""
+def _over_limit(par, flags, tab, PE1: float, T_mg2: float, omega_r2: float, lim: float) -> bool:
+    """Does the pack power exceed ``lim`` with M/G2 at ``T_mg2``, as the array model decides it?
+
+    The electric power with ``1 / eta`` for NumPy's ``eta ** -1`` (a few units in the last place
+    from it) decides unless the sum lies within 1e-9 (relative) of the limit, a million times
+    that difference; there NumPy's power decides. So the bisection is the array model's, with
+    few calls of the power."""
     P2 = T_mg2 * omega_r2
     eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, flags[_F_LOOKUP], par[_EFF_OUT])
-    return P2, P2 * array_power(eta2, _neg_sign(P2), flags[_F_POWER])
+    e = _neg_sign(P2)
+    if e == -1.0 or e == 1.0:
+        PE2 = P2 * (1.0 / eta2) if e == -1.0 else P2 * eta2
+        approx = PE1 + PE2
+        if _finite(approx) and abs(approx - lim) > 1e-9 * (abs(PE1) + abs(PE2) + abs(lim)):
+            return approx > lim
+    return PE1 + P2 * array_power(eta2, e, flags[_F_POWER]) > lim
+
+
+def booked_engine_speed(par, flags, case, w0: float, w_target: float) -> float:
+    """The engine speed a step is booked at: its start speed, or with mid-step engine speed the
+    mean of its two ends for a start, a stop and a steered step (formulation §7, "Booking a step")."""
+    if flags[_F_MID_W] == 0:
+        return w0
+    on = case == ON2ON
+    w_end = par[_WREV] if case == OFF2ON else (((w_target if flags[_F_STEER] != 0 else w0) if on else 0.0))
+    return 0.5 * (w0 + w_end)
+
+
+def fuel_rate(par, flags, tab, case, w: float, T_e: float) -> float:
+    """Fuel rate (g/s, formulation §6) at the booked engine speed ``w``: the fuel map and at
+    least idle when running, the start and stop rates of a 1 s transition. It does not depend on
+    the vehicle's speed, so the compiled tables compute it once per pair for all steps."""
+    if case == ON2ON:
+        rate, _ = lookup(tab, FUEL, w, T_e, flags[_F_LOOKUP], par[_FUEL_OUT])
+        return _max(rate, par[_FUEL_IDLE])
+    if case == OFF2ON:
+        return par[_FUEL_START]
+    if case == ON2OFF:
+        return par[_FUEL_STOP]
+    return 0.0
 
 
 def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
@@ -234,6 +275,14 @@ def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
     acceleration; ``cos_g, sin_g`` the cosine and sine of the road's angle (1 and 0 when flat,
     which is the flat road's arithmetic exactly; computed by the caller with NumPy).
     """
+    w = booked_engine_speed(par, flags, case, w0, w_target)
+    fuel = fuel_rate(par, flags, tab, case, w, T_e if case == ON2ON else 0.0)
+    return pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g, w, fuel)
+
+
+def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g, w, fuel):
+    """:func:`pair_step` given the pair's booked engine speed ``w`` (:func:`booked_engine_speed`)
+    and fuel rate ``fuel`` (:func:`fuel_rate`), which do not change from step to step."""
     dt, R, S, RpS, K = par[_DT], par[_R], par[_S], par[_RPS], par[_K]
     I_e, I_mg1, Ip2 = par[_IE], par[_IMG1], par[_IP2]
     rule = flags[_F_LOOKUP]
@@ -250,10 +299,6 @@ def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
         wdot_forced = (w_target - w0) / dt
     else:
         wdot_forced = 0.0
-    w = w0
-    if mid_w:       # booked at the mean of the two ends (formulation §7, "Booking a step")
-        w_end = par[_WREV] if case == OFF2ON else ((w_target if steered else w0) if on else 0.0)
-        w = 0.5 * (w0 + w_end)
     # road load (formulation §3)
     f_roll = par[_CROLL] * cos_g + par[_MG] * sin_g if v != 0 else 0.0
     f_road = f_roll + par[_CCW] * v + par[_CAERO] * v * v
@@ -301,34 +346,27 @@ def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
     # electric powers (thesis 2.2, 2.6; formulation §5)
     P1 = T_mg1 * omega_s1
     eta1, _ = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
-    PE1 = P1 * array_power(eta1, _neg_sign(P1), flags[_F_POWER])
-    P2, PE2 = _mg2_power(par, flags, tab, T_mg2, omega_r2)
-    P_batt = PE1 + PE2
+    P2 = T_mg2 * omega_r2
+    eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+    f1, f2 = array_power2(eta1, _neg_sign(P1), eta2, _neg_sign(P2), flags[_F_POWER])
+    PE1 = P1 * f1
+    P_batt = PE1 + P2 * f2
     if trace:
         if P_batt > par[_B_PMAX] and T_mg2 > 0 and case != OFF2ON:
             # the pack's discharge limit caps M/G2's drive (formulation §6): bisection on its torque
             lo, hi = 0.0, T_mg2
             for _ in range(_BISECTIONS):
                 mid = 0.5 * (lo + hi)
-                if PE1 + _mg2_power(par, flags, tab, mid, omega_r2)[1] > par[_B_PMAX]:
+                if _over_limit(par, flags, tab, PE1, mid, omega_r2, par[_B_PMAX]):
                     hi = mid
                 else:
                     lo = mid
             T_mg2 = lo
-            P2, PE2 = _mg2_power(par, flags, tab, T_mg2, omega_r2)
-            P_batt = PE1 + PE2
+            P2 = T_mg2 * omega_r2
+            eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+            P_batt = PE1 + P2 * array_power(eta2, _neg_sign(P2), flags[_F_POWER])
         short = T_star - T_mg2
         T_miss = K * (short if short > 0 else 0.0)
-    # fuel (formulation §6)
-    if on:
-        fuel_rate, _ = lookup(tab, FUEL, w, T_e, rule, par[_FUEL_OUT])
-        fuel_rate = _max(fuel_rate, par[_FUEL_IDLE])
-    elif case == OFF2ON:
-        fuel_rate = par[_FUEL_START]
-    elif case == ON2OFF:
-        fuel_rate = par[_FUEL_STOP]
-    else:
-        fuel_rate = 0.0
     P_miss = T_miss * omega_r2 / K
     # the constraints at the instant (formulation §6)
     v_mg1_torque = T_mg1 < par[_M1_TMIN] or T_mg1 > par[_M1_TMAX]
@@ -339,7 +377,7 @@ def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
     v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > polyval(tab, w))
     v_engine_speed = (on or case == ON2OFF) and (w < par[_E_WMIN] or w > par[_E_WMAX])
     v_nonfinite = not (_finite(F) and _finite(T_mg1) and _finite(T_mg2) and _finite(omega_ce_dot)
-                       and _finite(omega_s1_dot) and _finite(P_batt) and _finite(fuel_rate))
+                       and _finite(omega_s1_dot) and _finite(P_batt) and _finite(fuel))
     # the step's end (formulation §7)
     if case == OFF2ON:
         w_next = par[_WREV]
@@ -379,6 +417,6 @@ def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
     feasible = not (v_mg1_torque or v_mg1_power or v_mg1_speed or v_mg2 or v_batt or v_engine_torque
                     or v_engine_speed or v_nonfinite)
     hard = hard and not v_nonfinite and _finite(margin)
-    return ((0.0 if bad else P_batt), (fuel_rate if _finite(fuel_rate) else 0.0) * dt,
+    return ((0.0 if bad else P_batt), (fuel if _finite(fuel) else 0.0) * dt,
             (P_miss if _finite(P_miss) else 0.0) * dt, (w0 if bad else w_next),
             (margin if _finite(margin) else 0.0), feasible, hard, case == OFF2ON)

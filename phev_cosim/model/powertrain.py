@@ -1,4 +1,4 @@
-"""The power-split powertrain, vectorised: the only copy of the physics (formulation §3-§6).
+"""The power-split powertrain, vectorised: the source of every signal (formulation §3-§6).
 
 Two callers use it with different switches (:class:`ModelOptions`):
 
@@ -6,6 +6,9 @@ Two callers use it with different switches (:class:`ModelOptions`):
   ``dt`` on a whole mesh of engine speeds and inputs) and :func:`ddp_soc_step` (the pack);
 - the FMU: :func:`evaluate` gives the same equations as rates at one instant, which the FMU
   integrates at a small step ``h`` (:func:`integrate_step`).
+
+The DDP's stage tables come from :mod:`phev_cosim.model.pair`, this model's scalar twin for one
+pair, compiled by numba where it is present; ``tests/test_pair.py`` holds the two equal to the bit.
 
 Every function takes NumPy arrays that broadcast together and returns arrays. A step is one of
 four cases (thesis 3.4-3.6, A.5-A.8): :data:`OFF2OFF`, :data:`OFF2ON`, :data:`ON2OFF`,
