@@ -133,8 +133,7 @@ def _make_driver(tag: str):
     @numba.njit(cache=True, error_model="numpy")
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
         """Every evaluated pair of every row and step (the layout of mechanical_blocks)."""
-        if len(tag) == 0:       # the tag only keys the cache
-            return
+        _ = tag                 # in the closure, so in numba's cache key
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
@@ -165,8 +164,7 @@ def _make_driver(tag: str):
     @numba.njit(cache=True, error_model="numpy")
     def one(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
         """:func:`pair.pair_step` compiled, for one pair."""
-        if len(tag) == 0:
-            return pair.pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g)
+        _ = tag
         return pair.pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g)
     return fill, one
 

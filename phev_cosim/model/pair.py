@@ -247,7 +247,7 @@ def booked_engine_speed(par, flags, case, w0: float, w_target: float) -> float:
     if flags[_F_MID_W] == 0:
         return w0
     on = case == ON2ON
-    w_end = par[_WREV] if case == OFF2ON else (((w_target if flags[_F_STEER] != 0 else w0) if on else 0.0))
+    w_end = par[_WREV] if case == OFF2ON else ((w_target if flags[_F_STEER] != 0 else w0) if on else 0.0)
     return 0.5 * (w0 + w_end)
 
 
