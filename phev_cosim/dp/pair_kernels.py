@@ -121,7 +121,7 @@ def _array_power(x, y, kind):
 
 
 for _fn in (pair._div, pair._max, pair._finite, pair._neg_sign, pair.polyval, pair._axis, pair.lookup,
-            pair._over_limit, pair.booked_engine_speed, pair.fuel_rate,
+            pair._node_power, pair._over_limit, pair.booked_engine_speed, pair.fuel_rate,
             pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy")(_fn)
 

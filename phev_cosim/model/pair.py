@@ -28,7 +28,8 @@ _LOOKUP_CODE = {"nearest": 0, "matlab_star": 1, "linear": 2}
  _WREV, _KE_REV, _HALF_IE, _HALF_IMG1, _HALF_IP2, _FUEL_START, _FUEL_STOP, _FUEL_IDLE,
  _M1_TMIN, _M1_TMAX, _M1_PMIN, _M1_PMAX, _M1_SMIN, _M1_SMAX, _M1_SRANGE,
  _M2_TMIN, _M2_TMAX, _M2_PMIN, _M2_PMAX, _M2_PMIN_TOL, _M2_PMAX_TOL,
- _B_PMIN, _B_PMAX, _E_WMIN, _E_WMAX, _E_WRANGE, _E_TMAX, _EFF_OUT, _FUEL_OUT, _N_PAR) = range(48)
+ _B_PMIN, _B_PMAX, _E_WMIN, _E_WMAX, _E_WRANGE, _E_TMAX, _EFF_OUT, _EFF_OUT_INV, _EFF_OUT_ONE, _FUEL_OUT,
+ _N_PAR) = range(50)
 # switches (``PairModel.flags``)
 _F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _F_POWER, _N_FLAGS = range(9)
 
@@ -54,10 +55,20 @@ class PairModel:
         return PairModel(self.par, flags, self.tab)
 
 
-#: ``tab`` layout: a header of 16 numbers (polynomial offset and length, then per map its speed
-#: axis offset and length, torque axis offset and length), then the data; map k = 0, 1, 2
-_HEAD = 16
+#: ``tab`` layout: a header of 20 numbers (polynomial offset and length, then per map its speed
+#: axis offset and length, torque axis offset and length, and the offset of ``eta ** -1`` and
+#: ``eta ** 1`` of each node), then the data; map k = 0, 1, 2; a map's values follow its torque axis
+_HEAD = 20
+_MAP = 5
 MG1, MG2, FUEL = 0, 1, 2
+
+
+def _numpy_powers(z) -> tuple[np.ndarray, np.ndarray]:
+    """``z ** -1`` and ``z ** 1`` by NumPy's array power (exactly what the array model gets for a
+    value looked up at a node, on this machine; 1-d arrays: NumPy's 0-d power takes another path)."""
+    z = np.asarray(z, dtype=np.float64).ravel()
+    with np.errstate(divide="ignore"):     # a fuel map's zeros: never used as a power
+        return np.power(z, -np.ones_like(z)), np.power(z, np.ones_like(z))
 
 
 def _pack(poly, maps: tuple[Map2D, ...]) -> np.ndarray:
@@ -67,11 +78,12 @@ def _pack(poly, maps: tuple[Map2D, ...]) -> np.ndarray:
     head[0], head[1] = pos, len(poly)
     pos += len(poly)
     for k, m in enumerate(maps):
-        ns, nt = len(m.speed), len(m.torque)
-        head[2 + 4 * k: 6 + 4 * k] = pos, ns, pos + ns, nt      # z follows the torque axis
-        parts += [np.asarray(m.speed, dtype=np.float64), np.asarray(m.torque, dtype=np.float64),
-                  np.asarray(m.z, dtype=np.float64).ravel()]
-        pos += ns + nt + ns * nt
+        ns, nt, nz = len(m.speed), len(m.torque), m.z.size
+        z = np.asarray(m.z, dtype=np.float64).ravel()
+        head[2 + _MAP * k: 2 + _MAP * (k + 1)] = pos, ns, pos + ns, nt, pos + ns + nt + nz
+        parts += [np.asarray(m.speed, dtype=np.float64), np.asarray(m.torque, dtype=np.float64), z,
+                  *_numpy_powers(z)]
+        pos += ns + nt + 3 * nz
     return np.concatenate([head] + parts)
 
 
@@ -97,7 +109,8 @@ def pair_model(p: Params, opts, dt: float) -> PairModel:
         _M2_PMIN_TOL: m2.P_min - _P_TOL, _M2_PMAX_TOL: m2.P_max + _P_TOL,
         _B_PMIN: b.P_min, _B_PMAX: b.P_max,
         _E_WMIN: e.omega_min, _E_WMAX: e.omega_max, _E_WRANGE: e.omega_max - e.omega_min, _E_TMAX: e.T_max,
-        _EFF_OUT: opts.eff_outside, _FUEL_OUT: opts.fuel_outside,
+        _EFF_OUT: opts.eff_outside, _EFF_OUT_INV: _numpy_powers([opts.eff_outside])[0][0],
+        _EFF_OUT_ONE: _numpy_powers([opts.eff_outside])[1][0], _FUEL_OUT: opts.fuel_outside,
     }
     for i, x in vals.items():
         par[i] = x
@@ -205,10 +218,12 @@ def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, fl
     return i - (1 if lower else 0), 0.0, inside
 
 
-def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int, outside: float) -> tuple[float, bool]:
-    """``maps.lookup2d`` of map ``k`` (MG1, MG2, FUEL) for one query; ``rule`` 0 nearest,
+def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int,
+           outside: float) -> tuple[float, bool, int]:
+    """``maps.lookup2d`` of map ``k`` (MG1, MG2, FUEL) for one query, and for the nearest rules
+    the node's flat index (-1 outside the map, and for the linear rule); ``rule`` 0 nearest,
     1 matlab_star, 2 linear."""
-    h = 2 + 4 * k
+    h = 2 + _MAP * k
     so, ns, to, nt = int(tab[h]), int(tab[h + 1]), int(tab[h + 2]), int(tab[h + 3])
     zo = to + nt
     i, wi, a = _axis(tab, so, ns, speed, rule)
@@ -217,11 +232,26 @@ def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int, outs
         r0, r1 = zo + i * nt + j, zo + (i + 1) * nt + j
         val = ((1 - wi) * ((1 - wj) * tab[r0] + wj * tab[r0 + 1])
                + wi * ((1 - wj) * tab[r1] + wj * tab[r1 + 1]))
-        return val, a and b
-    return (tab[zo + i * nt + j] if (a and b) else outside), a and b
+        return val, a and b, -1
+    if a and b:
+        return tab[zo + i * nt + j], True, i * nt + j
+    return outside, False, -1
 
 
 # --- the pair ----------------------------------------------------------------------------
+
+def _node_power(par, tab, k: int, zi: int, e: float) -> float:
+    """NumPy's ``eta ** e`` for a value looked up at node ``zi`` of map ``k`` (or outside it,
+    ``zi < 0``), from the tables of :func:`_pack`: no power computed. ``e`` is ``-sign(P)``:
+    ``pow(x, +-0) = 1``; a NaN exponent comes with a NaN power ``P``, so ``P`` times it is NaN."""
+    if e == -1.0 or e == 1.0:
+        if zi < 0:
+            return par[_EFF_OUT_INV] if e == -1.0 else par[_EFF_OUT_ONE]
+        h = 2 + _MAP * k
+        nz = int(tab[h + 1]) * int(tab[h + 3])
+        return tab[int(tab[h + 4]) + (zi if e == -1.0 else nz + zi)]
+    return 1.0 if e == 0.0 else math.nan
+
 
 def _over_limit(par, flags, tab, PE1: float, T_mg2: float, omega_r2: float, lim: float) -> bool:
     """Does the pack power exceed ``lim`` with M/G2 at ``T_mg2``, as the array model decides it?
@@ -231,8 +261,10 @@ def _over_limit(par, flags, tab, PE1: float, T_mg2: float, omega_r2: float, lim:
     that difference; there NumPy's power decides. So the bisection is the array model's, with
     few calls of the power."""
     P2 = T_mg2 * omega_r2
-    eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, flags[_F_LOOKUP], par[_EFF_OUT])
+    eta2, _, z2 = lookup(tab, MG2, omega_r2, T_mg2, flags[_F_LOOKUP], par[_EFF_OUT])
     e = _neg_sign(P2)
+    if flags[_F_LOOKUP] != 2:
+        return PE1 + P2 * _node_power(par, tab, MG2, z2, e) > lim
     if e == -1.0 or e == 1.0:
         PE2 = P2 * (1.0 / eta2) if e == -1.0 else P2 * eta2
         approx = PE1 + PE2
@@ -256,7 +288,7 @@ def fuel_rate(par, flags, tab, case, w: float, T_e: float) -> float:
     least idle when running, the start and stop rates of a 1 s transition. It does not depend on
     the vehicle's speed, so the compiled tables compute it once per pair for all steps."""
     if case == ON2ON:
-        rate, _ = lookup(tab, FUEL, w, T_e, flags[_F_LOOKUP], par[_FUEL_OUT])
+        rate, _, _ = lookup(tab, FUEL, w, T_e, flags[_F_LOOKUP], par[_FUEL_OUT])
         return _max(rate, par[_FUEL_IDLE])
     if case == OFF2ON:
         return par[_FUEL_START]
@@ -345,10 +377,13 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
     T_miss = K * (-diff if diff < 0 else 0.0)
     # electric powers (thesis 2.2, 2.6; formulation §5)
     P1 = T_mg1 * omega_s1
-    eta1, _ = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
+    eta1, _, z1 = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
     P2 = T_mg2 * omega_r2
-    eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
-    f1, f2 = array_power2(eta1, _neg_sign(P1), eta2, _neg_sign(P2), flags[_F_POWER])
+    eta2, _, z2 = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+    if rule == 2:
+        f1, f2 = array_power2(eta1, _neg_sign(P1), eta2, _neg_sign(P2), flags[_F_POWER])
+    else:       # a value at a node: its power is tabled
+        f1, f2 = _node_power(par, tab, MG1, z1, _neg_sign(P1)), _node_power(par, tab, MG2, z2, _neg_sign(P2))
     PE1 = P1 * f1
     P_batt = PE1 + P2 * f2
     if trace:
@@ -363,8 +398,10 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
                     lo = mid
             T_mg2 = lo
             P2 = T_mg2 * omega_r2
-            eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
-            P_batt = PE1 + P2 * array_power(eta2, _neg_sign(P2), flags[_F_POWER])
+            eta2, _, z2 = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+            e2 = _neg_sign(P2)
+            P_batt = PE1 + P2 * (array_power(eta2, e2, flags[_F_POWER]) if rule == 2 else
+                                 _node_power(par, tab, MG2, z2, e2))
         short = T_star - T_mg2
         T_miss = K * (short if short > 0 else 0.0)
     P_miss = T_miss * omega_r2 / K
