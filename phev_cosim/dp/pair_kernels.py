@@ -6,11 +6,12 @@ the array model's NumPy passes over whole blocks; the numbers are the same to th
 
 One operation is not IEEE arithmetic: NumPy's float64 array power (the electric power
 ``P eta^-sign(P)``, formulation §5), which NumPy computes with its own SIMD ``pow`` where the CPU
-has AVX-512 and with the C library's elsewhere; the two can differ in the last bit. The compiled
-model calls the same one of the two (NumPy's exported SIMD routine, or the C library's ``pow``
-under a name the compiler does not rewrite), and :func:`power_kind` checks on probe values that
-it reproduces NumPy before any table is made this way; without a match (or without numba) the
-problem keeps the NumPy model.
+has AVX-512 and with the C library's elsewhere; the two can differ in the last bit. A value at a
+map node takes its power from a table NumPy made (:func:`pair._node_power`); any other value
+calls the same one of the two routines (NumPy's exported SIMD routine, or the C library's
+``pow`` under a name the compiler does not rewrite), and :func:`power_kind` checks on probe
+values that it reproduces NumPy before any table is made this way; without a match (or without
+numba) the problem keeps the NumPy model.
 
 Compiled with ``cache=True``: a second process loads the machine code from disk. Numba's cache
 checks only this file, so the driver closes over a hash of the pair model's source, which is part
@@ -120,7 +121,7 @@ def _array_power(x, y, kind):
     return impl
 
 
-for _fn in (pair._div, pair._max, pair._finite, pair._neg_sign, pair.polyval, pair._axis, pair.lookup,
+for _fn in (pair._div, pair._max, pair._neg_sign, pair.polyval, pair._axis, pair.lookup,
             pair._node_power, pair._over_limit, pair.booked_engine_speed, pair.fuel_rate,
             pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy")(_fn)

@@ -308,7 +308,9 @@ class PHEVProblem:
         every input of each row: arrays ``(T, rows, n_inputs)``. Each case is evaluated only on the
         block of the input table where it occurs (off: stay off, start; running: stop, on at each
         torque); pairs that are not evaluated (A.1: from "off" only inputs 0 and 1) hold zeros.
-        A steered engine goes from the node nearest each ``w_on`` to the input's next node."""
+        A steered engine goes from the node nearest each ``w_on`` to the input's next node.
+        Without ``signals`` the compiled scalar model makes them where it can (formulation §7, "The
+        stage tables come from a compiled scalar model"), else the NumPy array model, to the bit alike."""
         nu = self.n_inputs
         n_run = 0 if w_on is None else len(w_on)
         w_next = None
@@ -330,29 +332,28 @@ class PHEVProblem:
 
     @cached_property
     def _compiled_model(self):
-        """``(pair_kernels, PairModel)`` when the compiled pair model can make the stage tables
-        here (numba importable, NumPy's power reproduced: :func:`pair_kernels.power_kind`), else None."""
+        """The compiled pair model's inputs (:class:`~phev_cosim.model.pair.PairModel`) when it can
+        make the stage tables here (numba importable, NumPy's power reproduced:
+        :func:`pair_kernels.power_kind`), else None: the NumPy model makes them."""
         try:
             from . import pair_kernels
-        except ImportError:             # no numba: the NumPy model makes the tables
+        except ImportError:             # no numba
             return None
         kind = pair_kernels.power_kind()
-        if kind is None:
-            return None
-        return pair_kernels, pair_model(self.params, self.options, self.dt).with_power(kind)
+        return None if kind is None else pair_model(self.params, self.options, self.dt).with_power(kind)
 
-    def _compiled_blocks(self, compiled, v, a, w_on, with_off, w_next, grade) -> dict[str, np.ndarray]:
+    def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy
         model, in :meth:`_numpy_blocks`)."""
-        kernels, model = compiled
+        from .pair_kernels import stage_tables
         n_t = np.shape(v)[0]
         # the road's angle as the array model sees it: cos 1 and sin 0 on a flat road give the
         # flat arithmetic exactly; NumPy's own cos and sin
         th = np.broadcast_to(np.asarray(grade, dtype=float).reshape(-1) if np.ndim(grade) else grade, (n_t,))
         w = np.zeros(0) if w_on is None else np.asarray(w_on, dtype=float).reshape(-1)
         wt = np.zeros((len(w), self.n_inputs - 1)) if w_next is None else w_next
-        return kernels.stage_tables(model, np.reshape(v, -1), np.reshape(a, -1), np.cos(th), np.sin(th), w, with_off,
-                                    self.input_torque[1], wt)
+        return stage_tables(model, np.reshape(v, -1), np.reshape(a, -1), np.cos(th), np.sin(th), w, with_off,
+                            self.input_torque[1], wt)
 
     def _numpy_blocks(self, v, a, w_on, with_off, w_next, signals, grade) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables (and any ``signals``) from the array model, block by block."""

@@ -158,10 +158,6 @@ def _max(a: float, b: float) -> float:
     return a if a >= b else b
 
 
-def _finite(x: float) -> bool:
-    return not (x != x or x == math.inf or x == -math.inf)
-
-
 def _neg_sign(x: float) -> float:
     """``-np.sign(x)``."""
     if x > 0.0:
@@ -268,7 +264,7 @@ def _over_limit(par, flags, tab, PE1: float, T_mg2: float, omega_r2: float, lim:
     if e == -1.0 or e == 1.0:
         PE2 = P2 * (1.0 / eta2) if e == -1.0 else P2 * eta2
         approx = PE1 + PE2
-        if _finite(approx) and abs(approx - lim) > 1e-9 * (abs(PE1) + abs(PE2) + abs(lim)):
+        if math.isfinite(approx) and abs(approx - lim) > 1e-9 * (abs(PE1) + abs(PE2) + abs(lim)):
             return approx > lim
     return PE1 + P2 * array_power(eta2, e, flags[_F_POWER]) > lim
 
@@ -413,8 +409,9 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
              or P2 < par[_M2_PMIN_TOL] or P2 > par[_M2_PMAX_TOL])
     v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > polyval(tab, w))
     v_engine_speed = (on or case == ON2OFF) and (w < par[_E_WMIN] or w > par[_E_WMAX])
-    v_nonfinite = not (_finite(F) and _finite(T_mg1) and _finite(T_mg2) and _finite(omega_ce_dot)
-                       and _finite(omega_s1_dot) and _finite(P_batt) and _finite(fuel))
+    fin = math.isfinite
+    v_nonfinite = not (fin(F) and fin(T_mg1) and fin(T_mg2) and fin(omega_ce_dot) and fin(omega_s1_dot)
+                       and fin(P_batt) and fin(fuel))
     # the step's end (formulation §7)
     if case == OFF2ON:
         w_next = par[_WREV]
@@ -449,11 +446,11 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
         margin = _max(margin, _max(par[_E_WMIN] - w_next, w_next - par[_E_WMAX]) / par[_E_WRANGE])
     v_mg1_speed = v_mg1_speed or omega_s1_next < par[_M1_SMIN] or omega_s1_next > par[_M1_SMAX]
     v_engine_speed = v_engine_speed or (on and (w_next < par[_E_WMIN] or w_next > par[_E_WMAX]))
-    bad = not (_finite(w_next) and _finite(P_batt))
+    bad = not (math.isfinite(w_next) and math.isfinite(P_batt))
     v_nonfinite = v_nonfinite or bad
     feasible = not (v_mg1_torque or v_mg1_power or v_mg1_speed or v_mg2 or v_batt or v_engine_torque
                     or v_engine_speed or v_nonfinite)
-    hard = hard and not v_nonfinite and _finite(margin)
-    return ((0.0 if bad else P_batt), (fuel if _finite(fuel) else 0.0) * dt,
-            (P_miss if _finite(P_miss) else 0.0) * dt, (w0 if bad else w_next),
-            (margin if _finite(margin) else 0.0), feasible, hard, case == OFF2ON)
+    hard = hard and not v_nonfinite and math.isfinite(margin)
+    return ((0.0 if bad else P_batt), (fuel if math.isfinite(fuel) else 0.0) * dt,
+            (P_miss if math.isfinite(P_miss) else 0.0) * dt, (w0 if bad else w_next),
+            (margin if math.isfinite(margin) else 0.0), feasible, hard, case == OFF2ON)
