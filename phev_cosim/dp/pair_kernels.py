@@ -33,7 +33,7 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic, overload, register_jitable
 
-from ..model import pair
+from ..model import pair, powertrain
 
 _LIBM_POW = "phev_cosim_libm_pow"
 _SIMD_POW = "phev_cosim_numpy_pow8"
@@ -126,8 +126,9 @@ for _fn in (pair._div, pair._max, pair._neg_sign, pair.polyval, pair._axis, pair
             pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy")(_fn)
 
-#: the pair model's source: part of the compiled driver's cache key
-_SOURCE_TAG = hashlib.sha256(inspect.getsource(pair).encode()).hexdigest()
+#: the pair model's source and the constants it takes from the array model: the compiled
+#: driver's cache key
+_SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain)).encode()).hexdigest()
 
 
 def _make_driver(tag: str):

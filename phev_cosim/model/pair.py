@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .params import Map2D, Params
+from .powertrain import BISECTIONS, OFF2OFF, OFF2ON, ON2OFF, ON2ON, P_TOL
 
-OFF2OFF, OFF2ON, ON2OFF, ON2ON = 0, 1, 2, 3     # as in powertrain
 _LOOKUP_CODE = {"nearest": 0, "matlab_star": 1, "linear": 2}
 
 # flat constants (``PairModel.par``)
@@ -32,9 +32,6 @@ _LOOKUP_CODE = {"nearest": 0, "matlab_star": 1, "linear": 2}
  _N_PAR) = range(50)
 # switches (``PairModel.flags``)
 _F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _F_POWER, _N_FLAGS = range(9)
-
-_P_TOL = 1e-6       # W, as powertrain's M/G2 power tolerance
-_BISECTIONS = 24    # as powertrain's pack-limited M/G2 bisection
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,7 +103,7 @@ def pair_model(p: Params, opts, dt: float) -> PairModel:
         _M1_TMIN: m1.T_min, _M1_TMAX: m1.T_max, _M1_PMIN: m1.P_min, _M1_PMAX: m1.P_max,
         _M1_SMIN: m1.speed_min, _M1_SMAX: m1.speed_max, _M1_SRANGE: m1.speed_max - m1.speed_min,
         _M2_TMIN: m2.T_min, _M2_TMAX: m2.T_max, _M2_PMIN: m2.P_min, _M2_PMAX: m2.P_max,
-        _M2_PMIN_TOL: m2.P_min - _P_TOL, _M2_PMAX_TOL: m2.P_max + _P_TOL,
+        _M2_PMIN_TOL: m2.P_min - P_TOL, _M2_PMAX_TOL: m2.P_max + P_TOL,
         _B_PMIN: b.P_min, _B_PMAX: b.P_max,
         _E_WMIN: e.omega_min, _E_WMAX: e.omega_max, _E_WRANGE: e.omega_max - e.omega_min, _E_TMAX: e.T_max,
         _EFF_OUT: opts.eff_outside, _EFF_OUT_INV: _numpy_powers([opts.eff_outside])[0][0],
@@ -386,7 +383,7 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
         if P_batt > par[_B_PMAX] and T_mg2 > 0 and case != OFF2ON:
             # the pack's discharge limit caps M/G2's drive (formulation §6): bisection on its torque
             lo, hi = 0.0, T_mg2
-            for _ in range(_BISECTIONS):
+            for _ in range(BISECTIONS):
                 mid = 0.5 * (lo + hi)
                 if _over_limit(par, flags, tab, PE1, mid, omega_r2, par[_B_PMAX]):
                     hi = mid

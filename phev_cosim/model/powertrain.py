@@ -347,7 +347,7 @@ def electric_power(p: Params, T_mg1, omega_s1, T_mg2, omega_r2, opts: ModelOptio
             "P_batt": PE1 + PE2, "maps_inside": in1 & in2}
 
 
-_BISECTIONS = 24   # 305 N*m / 2**24: 2e-5 N*m
+BISECTIONS = 24   # 305 N*m / 2**24: 2e-5 N*m
 
 
 def _pack_limited_drive(p: Params, case, T_mg1, omega_s1, T_mg2, omega_r2, el: dict, opts: ModelOptions):
@@ -362,7 +362,7 @@ def _pack_limited_drive(p: Params, case, T_mg1, omega_s1, T_mg2, omega_r2, el: d
         if not over:
             return T_mg2, el
         lo, hi = 0.0, T_mg2
-        for _ in range(_BISECTIONS):
+        for _ in range(BISECTIONS):
             mid = 0.5 * (lo + hi)
             if electric_power(p, T_mg1, omega_s1, mid, omega_r2, opts)["P_batt"] > lim:
                 hi = mid
@@ -375,7 +375,7 @@ def _pack_limited_drive(p: Params, case, T_mg1, omega_s1, T_mg2, omega_r2, el: d
     idx = np.nonzero(np.broadcast_to(over, shape))
     t1, w1, w2 = (np.broadcast_to(x, shape)[idx] for x in (T_mg1, omega_s1, omega_r2))
     lo, hi = np.zeros(len(t1)), np.broadcast_to(T_mg2, shape)[idx].copy()
-    for _ in range(_BISECTIONS):
+    for _ in range(BISECTIONS):
         mid = 0.5 * (lo + hi)
         high = electric_power(p, t1, w1, mid, w2, opts)["P_batt"] > lim
         hi = np.where(high, mid, hi)
@@ -441,7 +441,7 @@ def evaluate(p: Params, case, omega_ce, T_e, v, v_dot, soc, opts: ModelOptions,
     return out
 
 
-_P_TOL = 1e-6   # W
+P_TOL = 1e-6   # W
 
 
 def instant_violations(p: Params, case, s: dict, soc, deliverable, opts: ModelOptions) -> dict[str, np.ndarray]:
@@ -456,7 +456,7 @@ def instant_violations(p: Params, case, s: dict, soc, deliverable, opts: ModelOp
         "mg2_torque": (s["T_mg2"] < m2.T_min) | (s["T_mg2"] > m2.T_max),
         # a saturated M/G2 sits on its power limit: T = P_lim / omega gives T omega = P_lim only to
         # within rounding, which must not count as a violation
-        "mg2_power": (s["P_mg2"] < m2.P_min - _P_TOL) | (s["P_mg2"] > m2.P_max + _P_TOL),
+        "mg2_power": (s["P_mg2"] < m2.P_min - P_TOL) | (s["P_mg2"] > m2.P_max + P_TOL),
         "batt_power": (case != OFF2ON) & ((s["P_batt"] < b.P_min) | (s["P_batt"] > b.P_max)),
         "engine_torque": on & ((s["T_e"] < 0) | (s["T_e"] > e.T_max)
                                | (s["T_e"] > _polyval(e.max_torque_polynomial, w))),
