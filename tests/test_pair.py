@@ -47,9 +47,8 @@ CYCLES = {
 
 
 def test_the_compiled_model_is_the_one_used():
-    """On this machine the compiled model reproduces NumPy's power, so the tables come from it
-    (otherwise the comparisons below would compare the NumPy model with itself)."""
-    assert pair_kernels.power_kind() is not None
+    """With numba present the tables come from the compiled model (otherwise the comparisons
+    below would compare the NumPy model with itself)."""
     prob = PHEVProblem(P, load_cycle("udds").window(0, 20), MeshSpec(n_s=41), RECOMMENDED)
     assert prob._compiled_model is not None
 
@@ -104,7 +103,7 @@ def _array_model(opts, s, dt=1.0):
 def _pair_args(opts, s, dt=1.0):
     case, w, T_e, wn, v, a, g = s
     th = np.array([g])
-    model = pair.pair_model(P, opts, dt).with_power(pair_kernels.power_kind())
+    model = pair.pair_model(P, opts, dt)
     return model, (case, w, T_e, wn, v, a, float(np.cos(th)[0]), float(np.sin(th)[0]))
 
 

@@ -309,7 +309,7 @@ class PHEVProblem:
         block of the input table where it occurs (off: stay off, start; running: stop, on at each
         torque); pairs that are not evaluated (A.1: from "off" only inputs 0 and 1) hold zeros.
         A steered engine goes from the node nearest each ``w_on`` to the input's next node.
-        Without ``signals`` the compiled scalar model makes them where it can (formulation §7, "The
+        Without ``signals`` the compiled scalar model makes them where numba is present (formulation §7, "The
         stage tables come from a compiled scalar model"), else the NumPy array model, to the bit alike."""
         nu = self.n_inputs
         n_run = 0 if w_on is None else len(w_on)
@@ -332,15 +332,13 @@ class PHEVProblem:
 
     @cached_property
     def _compiled_model(self):
-        """The compiled pair model's inputs (:class:`~phev_cosim.model.pair.PairModel`) when it can
-        make the stage tables here (numba importable, NumPy's power reproduced:
-        :func:`pair_kernels.power_kind`), else None: the NumPy model makes them."""
+        """The compiled pair model's inputs (:class:`~phev_cosim.model.pair.PairModel`), or None
+        where numba is absent: the NumPy model makes the tables."""
         try:
-            from . import pair_kernels
+            from . import pair_kernels  # noqa: F401 - compiles (or loads) the driver
         except ImportError:             # no numba
             return None
-        kind = pair_kernels.power_kind()
-        return None if kind is None else pair_model(self.params, self.options, self.dt).with_power(kind)
+        return pair_model(self.params, self.options, self.dt)
 
     def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy

@@ -28,10 +28,9 @@ _LOOKUP_CODE = {"nearest": 0, "matlab_star": 1, "linear": 2}
  _WREV, _KE_REV, _HALF_IE, _HALF_IMG1, _HALF_IP2, _FUEL_START, _FUEL_STOP, _FUEL_IDLE,
  _M1_TMIN, _M1_TMAX, _M1_PMIN, _M1_PMAX, _M1_SMIN, _M1_SMAX, _M1_SRANGE,
  _M2_TMIN, _M2_TMAX, _M2_PMIN, _M2_PMAX, _M2_PMIN_TOL, _M2_PMAX_TOL,
- _B_PMIN, _B_PMAX, _E_WMIN, _E_WMAX, _E_WRANGE, _E_TMAX, _EFF_OUT, _EFF_OUT_INV, _EFF_OUT_ONE, _FUEL_OUT,
- _N_PAR) = range(50)
+ _B_PMIN, _B_PMAX, _E_WMIN, _E_WMAX, _E_WRANGE, _E_TMAX, _EFF_OUT, _FUEL_OUT, _N_PAR) = range(48)
 # switches (``PairModel.flags``)
-_F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _F_POWER, _N_FLAGS = range(9)
+_F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _N_FLAGS = range(8)
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,27 +44,13 @@ class PairModel:
     flags: np.ndarray
     tab: np.ndarray
 
-    def with_power(self, kind: int) -> PairModel:
-        """The same model with the power rule ``kind`` (see :func:`array_power`)."""
-        flags = self.flags.copy()
-        flags[_F_POWER] = kind
-        return PairModel(self.par, flags, self.tab)
 
-
-#: ``tab`` layout: a header of 20 numbers (polynomial offset and length, then per map its speed
-#: axis offset and length, torque axis offset and length, and the offset of ``eta ** -1`` and
-#: ``eta ** 1`` of each node), then the data; map k = 0, 1, 2; a map's values follow its torque axis
-_HEAD = 20
-_MAP = 5
+#: ``tab`` layout: a header of 14 numbers (polynomial offset and length, then per map its speed
+#: axis offset and length, torque axis offset and length), then the data; map k = 0, 1, 2; a
+#: map's values follow its torque axis
+_HEAD = 14
+_MAP = 4
 MG1, MG2, FUEL = 0, 1, 2
-
-
-def _numpy_powers(z) -> tuple[np.ndarray, np.ndarray]:
-    """``z ** -1`` and ``z ** 1`` by NumPy's array power (exactly what the array model gets for a
-    value looked up at a node, on this machine; 1-d arrays: NumPy's 0-d power takes another path)."""
-    z = np.asarray(z, dtype=np.float64).ravel()
-    with np.errstate(divide="ignore"):     # a fuel map's zeros: never used as a power
-        return np.power(z, -np.ones_like(z)), np.power(z, np.ones_like(z))
 
 
 def _pack(poly, maps: tuple[Map2D, ...]) -> np.ndarray:
@@ -77,10 +62,9 @@ def _pack(poly, maps: tuple[Map2D, ...]) -> np.ndarray:
     for k, m in enumerate(maps):
         ns, nt, nz = len(m.speed), len(m.torque), m.z.size
         z = np.asarray(m.z, dtype=np.float64).ravel()
-        head[2 + _MAP * k: 2 + _MAP * (k + 1)] = pos, ns, pos + ns, nt, pos + ns + nt + nz
-        parts += [np.asarray(m.speed, dtype=np.float64), np.asarray(m.torque, dtype=np.float64), z,
-                  *_numpy_powers(z)]
-        pos += ns + nt + 3 * nz
+        head[2 + _MAP * k: 2 + _MAP * (k + 1)] = pos, ns, pos + ns, nt
+        parts += [np.asarray(m.speed, dtype=np.float64), np.asarray(m.torque, dtype=np.float64), z]
+        pos += ns + nt + nz
     return np.concatenate([head] + parts)
 
 
@@ -106,8 +90,7 @@ def pair_model(p: Params, opts, dt: float) -> PairModel:
         _M2_PMIN_TOL: m2.P_min - P_TOL, _M2_PMAX_TOL: m2.P_max + P_TOL,
         _B_PMIN: b.P_min, _B_PMAX: b.P_max,
         _E_WMIN: e.omega_min, _E_WMAX: e.omega_max, _E_WRANGE: e.omega_max - e.omega_min, _E_TMAX: e.T_max,
-        _EFF_OUT: opts.eff_outside, _EFF_OUT_INV: _numpy_powers([opts.eff_outside])[0][0],
-        _EFF_OUT_ONE: _numpy_powers([opts.eff_outside])[1][0], _FUEL_OUT: opts.fuel_outside,
+        _EFF_OUT: opts.eff_outside, _FUEL_OUT: opts.fuel_outside,
     }
     for i, x in vals.items():
         par[i] = x
@@ -121,21 +104,6 @@ def pair_model(p: Params, opts, dt: float) -> PairModel:
 
 
 # --- arithmetic as NumPy's -------------------------------------------------------------------
-
-def array_power(x: float, y: float, kind: int) -> float:
-    """``x ** y`` as NumPy's float64 array power gives it (formulation §5, the M/G electric power
-    ``P eta^-sign(P)``). NumPy's array loop uses a SIMD ``pow`` on some machines and the C
-    library's on others, and either can differ from ``1 / x`` in the last bit; in plain Python
-    this asks NumPy itself. ``kind`` names the rule for the compiled form (0: the C library's
-    ``pow``, 1: NumPy's SIMD one; :mod:`phev_cosim.dp.pair_kernels` overloads this function)."""
-    return float(np.power(np.array([x]), np.array([y]))[0])
-
-
-def array_power2(x1: float, y1: float, x2: float, y2: float, kind: int) -> tuple[float, float]:
-    """:func:`array_power` of two pairs at once (compiled: one SIMD call for both)."""
-    r = np.power(np.array([x1, x2]), np.array([y1, y2]))
-    return float(r[0]), float(r[1])
-
 
 def _div(a: float, b: float) -> float:
     """``a / b`` with IEEE results (a NumPy division under ``errstate``), also in plain Python."""
@@ -153,17 +121,6 @@ def _max(a: float, b: float) -> float:
     if b != b:
         return b
     return a if a >= b else b
-
-
-def _neg_sign(x: float) -> float:
-    """``-np.sign(x)``."""
-    if x > 0.0:
-        return -1.0
-    if x < 0.0:
-        return 1.0
-    if x == 0.0:
-        return -0.0
-    return math.nan
 
 
 def polyval(tab: np.ndarray, x: float) -> float:
@@ -212,10 +169,9 @@ def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, fl
 
 
 def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int,
-           outside: float) -> tuple[float, bool, int]:
-    """``maps.lookup2d`` of map ``k`` (MG1, MG2, FUEL) for one query, and for the nearest rules
-    the node's flat index (-1 outside the map, and for the linear rule); ``rule`` 0 nearest,
-    1 matlab_star, 2 linear."""
+           outside: float) -> tuple[float, bool]:
+    """``maps.lookup2d`` of map ``k`` (MG1, MG2, FUEL) for one query: ``(value, inside)``;
+    ``rule`` 0 nearest, 1 matlab_star, 2 linear."""
     h = 2 + _MAP * k
     so, ns, to, nt = int(tab[h]), int(tab[h + 1]), int(tab[h + 2]), int(tab[h + 3])
     zo = to + nt
@@ -225,45 +181,18 @@ def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int,
         r0, r1 = zo + i * nt + j, zo + (i + 1) * nt + j
         val = ((1 - wi) * ((1 - wj) * tab[r0] + wj * tab[r0 + 1])
                + wi * ((1 - wj) * tab[r1] + wj * tab[r1 + 1]))
-        return val, a and b, -1
+        return val, a and b
     if a and b:
-        return tab[zo + i * nt + j], True, i * nt + j
-    return outside, False, -1
+        return tab[zo + i * nt + j], True
+    return outside, False
 
 
 # --- the pair ----------------------------------------------------------------------------
 
-def _node_power(par, tab, k: int, zi: int, e: float) -> float:
-    """NumPy's ``eta ** e`` for a value looked up at node ``zi`` of map ``k`` (or outside it,
-    ``zi < 0``), from the tables of :func:`_pack`: no power computed. ``e`` is ``-sign(P)``:
-    ``pow(x, +-0) = 1``; a NaN exponent comes with a NaN power ``P``, so ``P`` times it is NaN."""
-    if e == -1.0 or e == 1.0:
-        if zi < 0:
-            return par[_EFF_OUT_INV] if e == -1.0 else par[_EFF_OUT_ONE]
-        h = 2 + _MAP * k
-        nz = int(tab[h + 1]) * int(tab[h + 3])
-        return tab[int(tab[h + 4]) + (zi if e == -1.0 else nz + zi)]
-    return 1.0 if e == 0.0 else math.nan
-
-
-def _over_limit(par, flags, tab, PE1: float, T_mg2: float, omega_r2: float, lim: float) -> bool:
-    """Does the pack power exceed ``lim`` with M/G2 at ``T_mg2``, as the array model decides it?
-
-    The electric power with ``1 / eta`` for NumPy's ``eta ** -1`` (a few units in the last place
-    from it) decides unless the sum lies within 1e-9 (relative) of the limit, a million times
-    that difference; there NumPy's power decides. So the bisection is the array model's, with
-    few calls of the power."""
-    P2 = T_mg2 * omega_r2
-    eta2, _, z2 = lookup(tab, MG2, omega_r2, T_mg2, flags[_F_LOOKUP], par[_EFF_OUT])
-    e = _neg_sign(P2)
-    if flags[_F_LOOKUP] != 2:
-        return PE1 + P2 * _node_power(par, tab, MG2, z2, e) > lim
-    if e == -1.0 or e == 1.0:
-        PE2 = P2 * (1.0 / eta2) if e == -1.0 else P2 * eta2
-        approx = PE1 + PE2
-        if math.isfinite(approx) and abs(approx - lim) > 1e-9 * (abs(PE1) + abs(PE2) + abs(lim)):
-            return approx > lim
-    return PE1 + P2 * array_power(eta2, e, flags[_F_POWER]) > lim
+def electric(P: float, eta: float) -> float:
+    """A machine's electric power, as ``powertrain._electric`` (thesis 2.6, formulation §5):
+    ``P / eta`` motoring, ``P eta`` otherwise (a NaN ``P`` gives NaN)."""
+    return _div(P, eta) if P > 0 else P * eta
 
 
 def booked_engine_speed(par, flags, case, w0: float, w_target: float) -> float:
@@ -281,7 +210,7 @@ def fuel_rate(par, flags, tab, case, w: float, T_e: float) -> float:
     least idle when running, the start and stop rates of a 1 s transition. It does not depend on
     the vehicle's speed, so the compiled tables compute it once per pair for all steps."""
     if case == ON2ON:
-        rate, _, _ = lookup(tab, FUEL, w, T_e, flags[_F_LOOKUP], par[_FUEL_OUT])
+        rate, _ = lookup(tab, FUEL, w, T_e, flags[_F_LOOKUP], par[_FUEL_OUT])
         return _max(rate, par[_FUEL_IDLE])
     if case == OFF2ON:
         return par[_FUEL_START]
@@ -370,31 +299,26 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
     T_miss = K * (-diff if diff < 0 else 0.0)
     # electric powers (thesis 2.2, 2.6; formulation §5)
     P1 = T_mg1 * omega_s1
-    eta1, _, z1 = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
+    eta1, _ = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
     P2 = T_mg2 * omega_r2
-    eta2, _, z2 = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
-    if rule == 2:
-        f1, f2 = array_power2(eta1, _neg_sign(P1), eta2, _neg_sign(P2), flags[_F_POWER])
-    else:       # a value at a node: its power is tabled
-        f1, f2 = _node_power(par, tab, MG1, z1, _neg_sign(P1)), _node_power(par, tab, MG2, z2, _neg_sign(P2))
-    PE1 = P1 * f1
-    P_batt = PE1 + P2 * f2
+    eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+    PE1 = electric(P1, eta1)
+    P_batt = PE1 + electric(P2, eta2)
     if trace:
         if P_batt > par[_B_PMAX] and T_mg2 > 0 and case != OFF2ON:
             # the pack's discharge limit caps M/G2's drive (formulation §6): bisection on its torque
             lo, hi = 0.0, T_mg2
             for _ in range(BISECTIONS):
                 mid = 0.5 * (lo + hi)
-                if _over_limit(par, flags, tab, PE1, mid, omega_r2, par[_B_PMAX]):
+                eta_mid, _ = lookup(tab, MG2, omega_r2, mid, rule, par[_EFF_OUT])
+                if PE1 + electric(mid * omega_r2, eta_mid) > par[_B_PMAX]:
                     hi = mid
                 else:
                     lo = mid
             T_mg2 = lo
             P2 = T_mg2 * omega_r2
-            eta2, _, z2 = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
-            e2 = _neg_sign(P2)
-            P_batt = PE1 + P2 * (array_power(eta2, e2, flags[_F_POWER]) if rule == 2 else
-                                 _node_power(par, tab, MG2, z2, e2))
+            eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+            P_batt = PE1 + electric(P2, eta2)
         short = T_star - T_mg2
         T_miss = K * (short if short > 0 else 0.0)
     P_miss = T_miss * omega_r2 / K
