@@ -19,12 +19,26 @@ import inspect
 
 import numba
 import numpy as np
-from numba.extending import register_jitable
+from numba.extending import intrinsic, register_jitable
 
 from ..model import pair, powertrain
 
 _FLOAT_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin")
 _BOOL_FIELDS = ("feasible", "hard_feasible", "start")
+
+@intrinsic
+def _borrowed(typingctx, arr):
+    """A view of ``arr`` without its reference count (no meminfo): the pair model's helpers are
+    called many times a pair with the same few arrays, and counting each of those references
+    (an atomic operation) cost more than the physics. Only for arrays that outlive the call."""
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        context.populate_array(out, data=src.data, shape=src.shape, strides=src.strides, itemsize=src.itemsize,
+                               meminfo=None)
+        return out._getvalue()
+    return arr(arr), codegen
+
 
 for _fn in (pair._div, pair._max, pair.polyval, pair._axis, pair.lookup, pair.electric,
             pair.booked_engine_speed, pair.fuel_rate, pair.pair_step_fuel, pair.pair_step):
@@ -40,6 +54,7 @@ def _make_driver(tag: str):
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
         """Every evaluated pair of every row and step (the layout of mechanical_blocks)."""
         _ = tag                 # in the closure, so in numba's cache key
+        par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
         for r in range(r0 + n_run):

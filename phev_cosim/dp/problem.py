@@ -335,7 +335,7 @@ class PHEVProblem:
         """The compiled pair model's inputs (:class:`~phev_cosim.model.pair.PairModel`), or None
         where numba is absent: the NumPy model makes the tables."""
         try:
-            from . import pair_kernels  # noqa: F401 - compiles (or loads) the driver
+            from . import pair_kernels  # noqa: F401 - only whether numba imports
         except ImportError:             # no numba
             return None
         return pair_model(self.params, self.options, self.dt)
