@@ -30,7 +30,7 @@ _BOOL_FIELDS = ("feasible", "hard_feasible", "start")
 def _borrowed(typingctx, arr):
     """A view of ``arr`` without its reference count (no meminfo): the pair model's helpers are
     called many times a pair with the same few arrays, and counting each of those references
-    (an atomic operation) cost more than the physics. Only for arrays that outlive the call."""
+    (an atomic operation) was a large share of a pair's time. Only for arrays that outlive the call."""
     def codegen(context, builder, signature, args):
         src = context.make_array(signature.args[0])(context, builder, value=args[0])
         out = context.make_array(signature.return_type)(context, builder)
