@@ -1,0 +1,110 @@
+"""The DDP's stage tables from the scalar pair model, compiled by numba (formulation §7).
+
+:func:`stage_tables` fills the SOC-free tables of :meth:`PHEVProblem.mechanical_blocks` with
+:func:`phev_cosim.model.pair.pair_step`, one loop over (time, engine-speed row, input), instead of
+the array model's NumPy passes over whole blocks; the numbers are the same to the last bit.
+
+Every operation is IEEE arithmetic in the array model's order (the electric power too: one
+division or one product, ``powertrain._electric``), so nothing needs NumPy at run time; the
+road's cosine and sine come from NumPy through the caller.
+
+Compiled with ``cache=True``: a second process loads the machine code from disk. Numba's cache
+checks only this file, so the driver closes over a hash of the pair model's source, which is part
+of numba's cache key.
+"""
+from __future__ import annotations
+
+import hashlib
+import inspect
+
+import numba
+import numpy as np
+from numba.extending import intrinsic, register_jitable
+
+from ..model import pair, powertrain
+
+_FLOAT_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin")
+_BOOL_FIELDS = ("feasible", "hard_feasible", "start")
+
+@intrinsic
+def _borrowed(typingctx, arr):
+    """A view of ``arr`` without its reference count (no meminfo): the pair model's helpers are
+    called many times a pair with the same few arrays, and counting each of those references
+    (an atomic operation) was a large share of a pair's time. Only for arrays that outlive the call."""
+    def codegen(context, builder, signature, args):
+        src = context.make_array(signature.args[0])(context, builder, value=args[0])
+        out = context.make_array(signature.return_type)(context, builder)
+        context.populate_array(out, data=src.data, shape=src.shape, strides=src.strides, itemsize=src.itemsize,
+                               meminfo=None)
+        return out._getvalue()
+    return arr(arr), codegen
+
+
+for _fn in (pair._div, pair._max, pair.polyval, pair._axis, pair.lookup, pair.electric,
+            pair.booked_engine_speed, pair.fuel_rate, pair.pair_step_fuel, pair.pair_step):
+    register_jitable(error_model="numpy")(_fn)
+
+#: the pair model's source and the constants it takes from the array model: the compiled
+#: driver's cache key
+_SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain)).encode()).hexdigest()
+
+
+def _make_driver(tag: str):
+    @numba.njit(cache=True, error_model="numpy")
+    def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
+        """Every evaluated pair of every row and step (the layout of mechanical_blocks)."""
+        _ = tag                 # in the closure, so in numba's cache key
+        par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
+        n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
+        r0 = 1 if with_off else 0
+        for r in range(r0 + n_run):
+            for j in range(2 if r < r0 else nu):
+                if r < r0:
+                    case, w0, T_e, wt = (pair.OFF2OFF if j == 0 else pair.OFF2ON), 0.0, 0.0, 0.0
+                else:
+                    w0 = w_on[r - r0]
+                    case = pair.ON2OFF if j == 0 else pair.ON2ON
+                    T_e = 0.0 if j == 0 else torque[j]
+                    wt = 0.0 if j == 0 else w_target[r - r0, j - 1]
+                # what does not depend on the step: once for all steps
+                w = pair.booked_engine_speed(par, flags, case, w0, wt)
+                fuel = pair.fuel_rate(par, flags, tab, case, w, T_e if case == pair.ON2ON else 0.0)
+                for t in range(n_t):
+                    res = pair.pair_step_fuel(par, flags, tab, case, w0, T_e, wt, v[t], a[t], cos_g[t], sin_g[t],
+                                              w, fuel)
+                    out_f[0, t, r, j] = res[0]
+                    out_f[1, t, r, j] = res[1]
+                    out_f[2, t, r, j] = res[2]
+                    out_f[3, t, r, j] = res[3]
+                    out_f[4, t, r, j] = res[4]
+                    out_b[0, t, r, j] = res[5]
+                    out_b[1, t, r, j] = res[6]
+                    out_b[2, t, r, j] = res[7]
+
+    @numba.njit(cache=True, error_model="numpy")
+    def one(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
+        """:func:`pair.pair_step` compiled, for one pair."""
+        _ = tag
+        return pair.pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g)
+    return fill, one
+
+
+_fill, pair_one = _make_driver(_SOURCE_TAG)
+
+
+def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque,
+                 w_target) -> dict[str, np.ndarray]:
+    """The stage fields of :meth:`PHEVProblem.mechanical_blocks` (shape ``(T, rows, n_inputs)``)
+    for speeds ``v``, accelerations ``a`` and the cosine and sine of the road's angle (each of
+    shape ``(T,)``), running engine speeds ``w_on`` (``(R,)``), the input torques ``torque``
+    (``(n_inputs,)``) and a steered input's next engine speed ``w_target`` (``(R, n_inputs - 1)``)."""
+    n_t, rows, nu = len(v), int(with_off) + len(w_on), len(torque)
+    out_f = np.zeros((len(_FLOAT_FIELDS), n_t, rows, nu))
+    out_b = np.zeros((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
+    f64 = np.ascontiguousarray
+    _fill(model.par, model.flags, model.tab, f64(v, dtype=float), f64(a, dtype=float),
+          f64(cos_g, dtype=float), f64(sin_g, dtype=float), bool(with_off), f64(w_on, dtype=float),
+          f64(torque, dtype=float), f64(w_target, dtype=float), out_f, out_b)
+    out = {name: out_f[i] for i, name in enumerate(_FLOAT_FIELDS)}
+    out.update({name: out_b[i] for i, name in enumerate(_BOOL_FIELDS)})
+    return out
