@@ -156,3 +156,27 @@ def test_look_ups_equal_the_maps_rules():
             got = [pair.lookup(model.tab, k, a, b, code, 0.1) for a, b in zip(s, t)]
             assert np.array_equal(want, [g[0] for g in got], equal_nan=True), (k, rule)
             assert np.array_equal(inside, [g[1] for g in got]), (k, rule)
+
+
+def test_one_inputs_signals_equal_its_rows(params, udds):
+    """A policy evaluates the row of a state without signals (the compiled model) and then the
+    signals of the input it chose alone: those equal the row's own, to the bit, on random states
+    of the steered and the drifting DDP."""
+    from phev_cosim.dp.policy import SIGNALS
+    rng = np.random.default_rng(3)
+    n = 0
+    for name in ("recommended", "interp"):
+        prob = VARIANTS[name].problem(params, udds, MeshSpec(n_s=61))
+        for _ in range(40):
+            k, on = int(rng.integers(0, prob.n_steps)), bool(rng.integers(0, 2))
+            omega = float(rng.uniform(105, 418)) if on else 0.0
+            if name == "interp" and on:           # this DDP evaluates at its engine-speed node
+                omega = float(prob.outer_grid.values[max(1, int(prob.outer_grid.snap(omega)))])
+            row = prob.mechanical_row(k, omega, on, signals=SIGNALS)
+            for u in rng.integers(0, prob.n_inputs, 4):
+                if not prob.input_valid[1 if on else 0, u]:
+                    continue
+                one = prob.input_signals(k, omega, on, int(u), SIGNALS)
+                assert all(np.array_equal(one[s], row[s][u], equal_nan=True) for s in SIGNALS), (name, k, omega, u)
+                n += 1
+    assert n > 100

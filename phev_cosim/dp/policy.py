@@ -104,7 +104,7 @@ class InterpolatedPolicy:
             if not pr.speed_steps:
                 row = 1                          # any running node has the same input meanings
         case, T_e, valid = pr.input_case[row], pr.input_torque[row], pr.input_valid[row]
-        m = pr.mechanical_row(k, omega, on, signals=SIGNALS)
+        m = pr.mechanical_row(k, omega, on)
         drop = np.where(m["start"] & pr.options.forced_start_soc_drop, pr.d_soc, 0.0)
         aux = np.stack([m["P_batt"], drop], axis=-1)
         x2n, ok, g = inner_numpy_level(aux, np.full(case.shape, soc), self._tab(soc)[None, :])
@@ -124,7 +124,7 @@ class InterpolatedPolicy:
         u = best_choice(Lc, Jc, keep=(case == ON2ON) if on else (case != OFF2ON))
         bl = Lc[u]
         step_ok = bool(not hard[u] and max(g[u], m["speed_margin"][u]) <= 0)
-        sig = {key: float(m[key][u]) for key in SIGNALS}
+        sig = pr.input_signals(k, omega, on, u, SIGNALS)
         w_next = float(m["omega_ce_next"][u])
         if pr.interpolation == "soc" and w_next > 0:
             w_next = float(pr.outer_grid.values[max(1, int(pr.outer_grid.snap(w_next)))])

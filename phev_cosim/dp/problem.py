@@ -432,6 +432,23 @@ class PHEVProblem:
             self._rows.popitem(last=False)
         return row
 
+    def input_signals(self, k: int, omega: float, on: bool, u: int, names: tuple[str, ...]) -> dict[str, float]:
+        """Signals ``names`` of input ``u`` of the row :meth:`mechanical_row` gives for the same
+        state: that one input evaluated alone (a policy needs them for the input it chose only;
+        the model's scalar and array paths agree to the bit, tests/test_twins.py)."""
+        if on:
+            row = max(1, int(self.outer_grid.snap(np.asarray(omega, float))))
+            w, w_next = float(omega), None
+            if self.input_case[row, u] == ON2ON and self.speed_steps:
+                w_next = float(self.steer_target(row, u))
+        else:
+            row, w, w_next = 0, 0.0, None
+        case = int(self.input_case[row, u])
+        m = ddp_mechanical_step(self.params, case, w, float(self.input_torque[row, u]), float(self.cycle.speed[k]),
+                                float(self._accel[k]), self.dt, self.options, omega_next=w_next,
+                                grade=0.0 if self._grade is None else float(self._grade[k]))
+        return {name: float(m.signals[name]) for name in names}
+
     def stage(self, k: int) -> Stage:
         # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical
         # part depends on the cycle only, not on the recursion), then serves them one by one.
