@@ -105,6 +105,10 @@ class SeparableProblem(Protocol):
         """Level at the last sample per state (``<= 0``: feasible), shape ``(n1 * n2,)``."""
         ...
 
+    # optional, where level_set is True: per inner node, a lower bound of the inner level ``g``
+    # under every input (lets the numba kernel leave a node whose level is at it); checked by
+    # check_problem.  def inner_level_floor(self) -> np.ndarray: (n2,)
+
 
 class ProblemError(ValueError):
     """A problem does not meet the :class:`SeparableProblem` contract; the message says where."""
@@ -175,6 +179,18 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                         and np.array_equal(g_np, g_nb)):
                     raise ProblemError(f"inner_numpy_level and inner_numba_level disagree at step {k}, "
                                        f"node {i1}, input {u}")
+        floor = getattr(problem, "inner_level_floor", None) if level else None
+        if floor is not None:
+            f2 = np.asarray(floor())
+            if f2.shape != (n2,) or np.isnan(f2).any():
+                raise ProblemError(f"problem.inner_level_floor(): expected {n2} non-NaN values, got shape {f2.shape}")
+            for i1 in sorted({0, n1 // 2, n1 - 1}):
+                _, ok_np, g_np = problem.inner_numpy_level(st.aux[i1, :, None, :], x2[None, :], tab[None])
+                under = np.asarray(ok_np, bool) & (g_np < f2[None, :])
+                if under.any():
+                    u, i2 = (int(v[0]) for v in np.nonzero(under))
+                    raise ProblemError(f"problem.inner_level_floor() at inner node {i2}: {f2[i2]!r}, but input {u} "
+                                       f"at step {k}, node {i1} gives the level {g_np[u, i2]!r}")
         if st.rise2 is not None:
             # the rise bound must hold on every inner node where the inner part is ok: every input
             # of the first, middle and last outer node

@@ -97,6 +97,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         # the level-set rule (ddp.interp): J and L per state; c2g reports J, plus the penalty
         # where L > 0, so that everything downstream reads feasibility as before
         level = np.ascontiguousarray(problem.terminal_level(), dtype=np.float64)
+        # optional: per inner node, a lower bound of the inner level under every input
+        floor2 = getattr(problem, "inner_level_floor", None)
+        floor2 = None if floor2 is None else np.ascontiguousarray(floor2(), dtype=np.float64)
         if level.shape != (n_states,):
             raise ValueError(f"terminal_level: expected shape {(n_states,)}, got {level.shape}")
         out_L = np.empty(n_states, np.float64)
@@ -131,7 +134,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             else:
                 from .engines.numba_engine import step_numba_level
                 evaluated += step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
-                                              out, out_L, pol_k)
+                                              out, out_L, pol_k, floor2)
             level, out_L = out_L, level
         elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):

@@ -1,6 +1,7 @@
-"""The level-set kernel's local cost bound: the pack's rise bound holds on every SOC node (brute
-force), a solve with the bound equals one without it and the NumPy engine bit for bit while
-evaluating fewer pairs, and a rise bound that does not hold is refused by check_problem."""
+"""The level-set kernel's per-node bounds: the pack's rise bound holds on every SOC node (brute
+force); a solve with the local cost bound and the level floor equals one without either and the
+NumPy engine bit for bit while evaluating fewer pairs; a rise bound or a floor that does not hold
+is refused by check_problem."""
 from dataclasses import replace
 
 import numpy as np
@@ -34,18 +35,27 @@ def _without_bound(prob):
     return prob
 
 
+def _without_floor(prob):
+    prob.inner_level_floor = None
+    return prob
+
+
 def test_local_bound_is_exact_and_prunes(params, udds):
-    """The recommended DDP on a window: with the local bound, the same policy, J and L of every
-    step as without it and as the NumPy engine, and fewer pairs evaluated."""
+    """The recommended DDP on a window: with the local cost bound and the level floor, each or
+    neither, the same policy, J and L of every step as the NumPy engine; each prunes pairs."""
     make = lambda: RECOMMENDED.problem(params, udds.window(180, 260), MeshSpec(n_s=61, n_T=10))  # noqa: E731
     with_bound = solve(make(), store_all_c2g=True)
     without = solve(_without_bound(make()), store_all_c2g=True)
+    no_floor = solve(_without_floor(make()), store_all_c2g=True)
+    neither = solve(_without_floor(_without_bound(make())), store_all_c2g=True)
     numpy = solve(make(), engine="numpy", store_all_c2g=True)
-    for other in (without, numpy):
+    for other in (without, no_floor, neither, numpy):
         assert np.array_equal(with_bound.policy, other.policy)
         assert np.array_equal(with_bound.c2g, other.c2g) and np.array_equal(with_bound.level, other.level)
         assert np.array_equal(with_bound.c2g0, other.c2g0)
-    assert with_bound.meta["pairs_evaluated"] < 0.9 * without.meta["pairs_evaluated"]
+    ev = {k: s.meta["pairs_evaluated"] for k, s in (("both", with_bound), ("floor", without), ("local", no_floor),
+                                                     ("neither", neither))}
+    assert ev["both"] < ev["floor"] < ev["neither"] and ev["both"] < ev["local"] < ev["neither"], ev
 
 
 def test_a_rise_bound_that_does_not_hold_is_refused(params, udds):
@@ -53,4 +63,12 @@ def test_a_rise_bound_that_does_not_hold_is_refused(params, udds):
     stage = prob.stage
     prob.stage = lambda k: replace(stage(k), rise2=stage(k).rise2 - 0.01)   # 0.01 SOC too low
     with pytest.raises(ProblemError, match="rise2 at node"):
+        check_problem(prob)
+
+
+def test_a_level_floor_that_does_not_hold_is_refused(params, udds):
+    prob = RECOMMENDED.problem(params, udds.window(180, 200), MeshSpec(n_s=41, n_T=5))
+    floor = prob.inner_level_floor()
+    prob.inner_level_floor = lambda: floor + 0.01                       # above what every input gives
+    with pytest.raises(ProblemError, match="inner_level_floor"):
         check_problem(prob)

@@ -73,6 +73,17 @@ def _below_py(xh, x0, inv_dx, n2, J, pJ, row, mar):
     return (v if v < m else m) - mar
 
 
+def _open_at_py(i, u, bl, bj, arg, floor2, near, c, xh, x0, inv_dx, n2, J, pJ, row, mar):
+    """May input ``u`` (step cost ``c``) still change inner node ``i`` of a run the row bounds
+    left open? An infeasible node not once its level is at its floor ``floor2[i]`` and ``u`` is
+    above its arg-min (only a tie with a lower input could change it); a feasible one, with the
+    local bound (``near``), not where ``c`` plus :func:`_below_py` at ``xh`` exceeds its cost."""
+    b = bl[i]
+    if b > 0.0:
+        return not (b <= floor2[i] and u > arg[i])
+    return (not near) or c + below(xh, x0, inv_dx, n2, J, pJ, row, mar) <= bj[i]
+
+
 def _deal_py(n, nt):
     """``0..n-1`` dealt round-robin to ``nt`` threads: thread r's contiguous block of a prange over
     the result holds r, r + nt, r + 2 nt, ... (balances rows of very different cost)."""
@@ -90,3 +101,4 @@ deal = numba.njit(cache=True)(_deal_py)
 weights = numba.njit(inline="always", cache=True)(_weights_py)
 lin = numba.njit(inline="always", cache=True)(lin_scalar)
 below = numba.njit(inline="always", cache=True)(_below_py)
+open_at = numba.njit(inline="always", cache=True)(_open_at_py)

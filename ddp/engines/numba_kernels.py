@@ -15,6 +15,7 @@ import numpy as np
 from .numba_helpers import below as _below
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
+from .numba_helpers import open_at as _open_at
 from .numba_helpers import snap_sorted as _snap_sorted
 from .numba_helpers import weights as _weights
 
@@ -22,8 +23,8 @@ from .numba_helpers import weights as _weights
 inner_row = None
 inner_level = None
 
-__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_deal", "_lin", "_snap_sorted",
-           "_weights"]
+__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_deal", "_lin", "_open_at",
+           "_snap_sorted", "_weights"]
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -136,7 +137,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, x2vals, tab, J_next, L_next,
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, floor2, x2vals, tab, J_next, L_next,
            uniform, x0, dx, nt, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
@@ -162,6 +163,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, x2
     monotone between two nodes, and rounding is monotone); that bound, minus the row's margin, is
     taken per node on the runs the row bounds leave open, and a feasible node is evaluated only
     where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
+
+    **A level floor** (``floor2``: per inner node, a lower bound of ``g`` under every input, -inf
+    where there is none). An infeasible node whose level has reached its floor can change only by
+    a tie with a lower input index, so an input above its arg-min skips it.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -267,17 +272,16 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, x2
                 b0 = seg_b[s]
                 b = b0
                 while a < b0:
-                    if near:
-                        # the next run of this segment that the local bound leaves open
-                        while a < b0 and not (bl[a] > 0.0
-                                              or c + _below(x2vals[a] + dh, x0, inv_dx, n2, J_next, pJ, row, mJ) <= bj[a]):
-                            a += 1
-                        if a == b0:
-                            break
-                        b = a + 1
-                        while b < b0 and (bl[b] > 0.0
-                                          or c + _below(x2vals[b] + dh, x0, inv_dx, n2, J_next, pJ, row, mJ) <= bj[b]):
-                            b += 1
+                    # the next run of this segment that the per-node bounds leave open
+                    while a < b0 and not _open_at(a, u, bl, bj, arg, floor2, near, c, x2vals[a] + dh, x0, inv_dx,
+                                                  n2, J_next, pJ, row, mJ):
+                        a += 1
+                    if a == b0:
+                        break
+                    b = a + 1
+                    while b < b0 and _open_at(b, u, bl, bj, arg, floor2, near, c, x2vals[b] + dh, x0, inv_dx,
+                                              n2, J_next, pJ, row, mJ):
+                        b += 1
                     inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
                     evals += b - a
                     for i2 in range(a, b):

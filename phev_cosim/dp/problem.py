@@ -288,6 +288,13 @@ class PHEVProblem:
         from .pack_kernels import pack_level
         return pack_level
 
+    def inner_level_floor(self) -> np.ndarray:
+        """Per SOC node, a lower bound of the inner level ``g`` under every input: the node's own
+        SOC-limit violation, which ``g`` takes the larger of (:func:`inner_numpy_level`)."""
+        b = self.params.battery
+        s = self.inner_grid.values
+        return np.maximum(b.SOC_min - s, s - b.SOC_max)
+
     def terminal_level(self) -> np.ndarray:
         """Level at the last sample (:mod:`ddp.interp`): the SOC-limit violation of each node."""
         b = self.params.battery
