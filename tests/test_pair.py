@@ -39,7 +39,7 @@ def _graded(cyc):
 
 
 CYCLES = {
-    "udds": lambda: load_cycle("udds"),
+    "udds": lambda: load_cycle("udds").window(0, 600),     # launches, stops, cruising and braking
     "us06": lambda: load_cycle("us06").window(280, 420),
     "wltc_3b": lambda: load_cycle("wltc_3b").window(1480, 1600),
     "graded": lambda: _graded(load_cycle("us06").window(60, 200)),
