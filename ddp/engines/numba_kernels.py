@@ -187,15 +187,11 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
             if jv < np.inf:
                 mj = min(mj, jv)
                 aj = max(aj, abs(jv))
-        lmin[r] = ml - 1e-13 * (al + 1.0)
-        jmin[r] = mj - 1e-13 * (aj + 1.0)
+            if local:
+                pJ[i] = mj       # least cost-to-go of the row's nodes up to i (inf while all are)
         marJ[r] = 1e-13 * (aj + 1.0)
-        if local:
-            # least cost-to-go of the row's nodes 0..i (inf counts as itself: never below)
-            m = np.inf
-            for i in range(r * n2, (r + 1) * n2):
-                m = min(m, J_next[i])
-                pJ[i] = m
+        lmin[r] = ml - 1e-13 * (al + 1.0)
+        jmin[r] = mj - marJ[r]
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]

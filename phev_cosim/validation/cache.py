@@ -217,9 +217,9 @@ def cache_files(cache_dir: str | Path) -> dict[str, list[Path]]:
         for f in sorted(folder.iterdir()) if folder.is_dir() else ():
             if f.is_symlink() or not (f.is_file() or f.is_dir()):
                 continue
-            tmp = _TMP_FOLDER if f.is_dir() else _TMP
             if f.is_dir() and not (f.name.endswith(".ddp") or ".ddp." in f.name):
                 continue                         # a folder entry is a streamed solution
+            tmp = _TMP_FOLDER if f.is_dir() else _TMP
             if entry.match(f.name):
                 out["entries"].append(f)
             elif (m := _SET_ASIDE.match(f.name)) and entry.match(m.group(1)):
@@ -236,19 +236,21 @@ def entry_bytes(f: Path) -> int:
     return f.stat().st_size
 
 
+def _newest(f: Path, when: str) -> float:
+    """The latest ``st_<when>`` of an entry: for a folder, of it and its files (a streamed solve
+    writes and reads its files, which does not touch the folder's own times)."""
+    files = [f] + ([g for g in f.rglob("*") if g.is_file()] if f.is_dir() else [])
+    return max(getattr(g.stat(), f"st_{when}") for g in files)
+
+
 def entry_mtime(f: Path) -> float:
-    """When an entry was last written: for a folder, its newest file (a streamed solve writes
-    into its files, which does not touch the folder's own time)."""
-    if f.is_dir():
-        return max([f.stat().st_mtime] + [g.stat().st_mtime for g in f.rglob("*") if g.is_file()])
-    return f.stat().st_mtime
+    """When an entry was last written."""
+    return _newest(f, "mtime")
 
 
 def entry_atime(f: Path) -> float:
-    """When an entry was last read (for a folder, its most recently read file)."""
-    if f.is_dir():
-        return max([f.stat().st_atime] + [g.stat().st_atime for g in f.rglob("*") if g.is_file()])
-    return f.stat().st_atime
+    """When an entry was last read."""
+    return _newest(f, "atime")
 
 
 def check_cache(cache_dir: str | Path) -> Path:
