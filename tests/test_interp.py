@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from ddp import Grid, solve
+from ddp.engines.numba_helpers import below as _below
+from ddp.engines.numba_helpers import cell_min as _cell_min
 from ddp.engines.numba_helpers import lin as _lin
 from ddp.engines.numba_helpers import weights as _weights
+from ddp.engines.numba_helpers import weights_uniform as _weights_uniform
 from ddp.interp import inner_weights, lin, lin_scalar
 from phev_cosim.dp.problem import MeshSpec, PHEVProblem
 from phev_cosim.dp.variants import THESIS
@@ -43,6 +46,44 @@ def test_weights_numba_equals_numpy():
         # a node is a node: no weight leaks to a neighbour through rounding
         lo_n, t_n = inner_weights(g, g.values)
         assert np.all((t_n == 0) | (t_n == 1))
+
+
+def test_uniform_weights_equal_the_general_rule_exactly():
+    """The level-set kernel's branch-free weights on a uniform mesh: the same index and weight as
+    the general rule, bit for bit, off the mesh, on and next to nodes, and for NaN."""
+    rng = np.random.default_rng(5)
+    values = np.linspace(0.25, 0.85, 221)
+    g = Grid.from_values(values)
+    assert g.uniform
+    x = np.concatenate([rng.uniform(0.0, 1.1, 3000), values, values + 1e-12, values - 3e-12, [np.nan, -np.inf, np.inf]])
+    for xi in x:
+        assert _weights_uniform(xi, g.x0, g.dx, values.size) == _weights(g.values, xi, True, g.x0, g.dx)
+
+
+def test_cell_and_row_bounds_hold_against_a_dense_sampling():
+    """The local cost bound's two pieces, against the least of :func:`lin` sampled densely (an
+    independent evaluation): on a cell up to ``t``, and over a row up to a position, with
+    infinite nodes below, above and between finite ones (where ``lin`` takes the nearest node)."""
+    rng = np.random.default_rng(11)
+    s = np.linspace(0.0, 1.0, 2001)
+    for a, b in [(1.0, 3.0), (3.0, 1.0), (INF, 2.0), (2.0, INF), (INF, INF), (-1.0, 0.5)]:
+        for t in (0.0, 0.2, 0.49, 0.5, 0.51, 0.9, 1.0):
+            want = min(lin_scalar(a, b, si * t) for si in s)
+            assert _cell_min(a, b, t, a) <= want          # m: the running minimum, at most a
+            if np.isfinite(want):
+                assert _cell_min(a, b, t, a) == pytest.approx(want)
+    n2, x0, dx = 41, 0.3, 0.01
+    for trial in range(40):
+        J = rng.uniform(0.0, 5.0, n2)
+        J[rng.random(n2) < 0.3] = INF                     # hard-infeasible nodes anywhere
+        pJ = np.minimum.accumulate(J)
+        xs = x0 + dx * np.linspace(0.0, n2 - 1, 4001)
+        vals = np.array([lin_scalar(J[min(int(p), n2 - 2)], J[min(int(p), n2 - 2) + 1], p - min(int(p), n2 - 2))
+                         for p in (xs - x0) / dx])
+        for xh in rng.uniform(x0 - 0.02, x0 + dx * (n2 + 2), 25):
+            reach = vals[xs <= xh]
+            want = reach.min() if reach.size else J[0]
+            assert _below(xh, x0, 1.0 / dx, n2, J, pJ, 0, 0.0) <= want
 
 
 @pytest.mark.parametrize("interp", ["soc", "soc+omega"])

@@ -1,4 +1,5 @@
-"""Small numba functions the kernels inline: snapping, interpolation weights, the level-set blend.
+"""Small numba functions the kernels inline: snapping, interpolation weights, the level-set blend,
+the level-set kernel's bounds.
 
 Each is the compiled twin of the NumPy rule it names (``ddp.grid.Grid.snap``,
 ``ddp.interp.inner_weights``, ``ddp.interp.lin``) and computes the same numbers; the tests check
@@ -56,32 +57,55 @@ def _weights_py(v, x, uniform, x0, dx):
     return i, u - i
 
 
+def _cell_min_py(a, b, t, m):
+    """A lower bound of :func:`ddp.interp.lin_scalar` ``(a, b, s)`` over ``0 <= s <= t`` (``a``,
+    ``b``: a cell's two node values), given ``m <= a`` (callers pass a running minimum up to the
+    cell's lower node): the least of ``m`` and of the interpolant at ``t``, exact where both are
+    finite (the interpolant is linear there). Where one is infinite ``lin`` takes the nearest
+    node: ``b`` from ``t >= 0.5`` on, before that ``a`` or infinity, which ``m`` covers.
+    Branch-free selects, so that the loops calling it are vectorised."""
+    v = a + t * (b - a)
+    v = v if v == v else (b if t >= 0.5 else np.inf)     # NaN: a neighbour is infinite
+    return v if v < m else m
+
+
 def _below_py(xh, x0, inv_dx, n2, J, pJ, row, mar):
     """A lower bound of the interpolated ``J`` (row starting at ``row``) at every inner state up
     to ``xh`` on a uniform mesh (``inv_dx``: one over its spacing): the least of the row's nodes
-    below ``xh`` (``pJ``, the running minimum) and of the interpolant at ``xh``, minus the row's
+    below ``xh`` (``pJ``, the running minimum) and of the interpolant up to ``xh``, minus the row's
     rounding margin ``mar``. The position is taken 1e-8 cells above ``xh``'s, far beyond what
-    rounding and snapping to a node move a position (:data:`ddp.interp.SNAP_EPS`). Branch-free:
-    where a neighbour is infinite the interpolant is NaN or infinite and the nodes' least value
-    is the bound; ``xh`` must not be NaN."""
+    rounding and snapping to a node move a position (:data:`ddp.interp.SNAP_EPS`); ``xh`` must
+    not be NaN."""
     u = (xh - x0) * inv_dx + 1e-8
     u = min(max(u, 0.0), n2 - 1.0)
     fl = min(int(u), n2 - 2)
-    a = J[row + fl]
-    v = a + (u - fl) * (J[row + fl + 1] - a)
-    m = pJ[row + fl]
-    return (v if v < m else m) - mar
+    return cell_min(J[row + fl], J[row + fl + 1], u - fl, pJ[row + fl]) - mar
 
 
-def _open_at_py(i, u, bl, bj, arg, floor2, near, c, xh, x0, inv_dx, n2, J, pJ, row, mar):
-    """May input ``u`` (step cost ``c``) still change inner node ``i`` of a run the row bounds
-    left open? An infeasible node not once its level is at its floor ``floor2[i]`` and ``u`` is
-    above its arg-min (only a tie with a lower input could change it); a feasible one, with the
-    local bound (``near``), not where ``c`` plus :func:`_below_py` at ``xh`` exceeds its cost."""
-    b = bl[i]
-    if b > 0.0:
-        return not (b <= floor2[i] and u > arg[i])
-    return (not near) or c + below(xh, x0, inv_dx, n2, J, pJ, row, mar) <= bj[i]
+def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, rm, om):
+    """The level-set kernel's open flags of inner node ``i`` for input ``u``, branch-free: ``rm``,
+    may its row bounds (level ``ll``, cost ``lj``; ``rowf``: ``ll <= 0``) still change it; ``om``,
+    and may the per-node bounds (an infeasible node's level floor ``floor2``, a feasible node's
+    local cost bound ``bnd``) too. Returns ``rm`` as 0 or 1."""
+    bli = bl[i]
+    bji = bj[i]
+    inf_ = bli > 0.0
+    r_inf = inf_ & (ll <= bli)
+    r_f = (~inf_) & rowf & (lj <= bji)
+    rm[i] = r_inf | r_f
+    om[i] = (r_inf & ~((bli <= floor2[i]) & (u > arg[i]))) | (r_f & (bnd <= bji))
+    return np.int64(r_inf | r_f)
+
+
+def _weights_uniform_py(x, x0, dx, n):
+    """:func:`_weights_py` on a uniform mesh, the same numbers by branch-free selects."""
+    u = (x - x0) / dx
+    u = u if u > 0.0 else 0.0                  # NaN to 0 too
+    u = u if u <= n - 1.0 else n - 1.0
+    r = math.floor(u + 0.5)
+    u = r if abs(u - r) <= SNAP_EPS else u
+    i = min(int(math.floor(u)), n - 2)
+    return i, u - i
 
 
 def _deal_py(n, nt):
@@ -100,5 +124,7 @@ snap_sorted = numba.njit(inline="always", cache=True)(_snap_sorted_py)
 deal = numba.njit(cache=True)(_deal_py)
 weights = numba.njit(inline="always", cache=True)(_weights_py)
 lin = numba.njit(inline="always", cache=True)(lin_scalar)
+cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
 below = numba.njit(inline="always", cache=True)(_below_py)
-open_at = numba.njit(inline="always", cache=True)(_open_at_py)
+mask = numba.njit(inline="always", cache=True)(_mask_py)
+weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)

@@ -13,18 +13,20 @@ import numba
 import numpy as np
 
 from .numba_helpers import below as _below
+from .numba_helpers import cell_min as _cell_min
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
-from .numba_helpers import open_at as _open_at
+from .numba_helpers import mask as _mask
 from .numba_helpers import snap_sorted as _snap_sorted
 from .numba_helpers import weights as _weights
+from .numba_helpers import weights_uniform as _weights_uniform
 
 #: bound to the problem's inner functions in each generated module
 inner_row = None
 inner_level = None
 
-__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_deal", "_lin", "_open_at",
-           "_snap_sorted", "_weights"]
+__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_cell_min", "_deal", "_lin", "_mask",
+           "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -192,11 +194,16 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
         marJ[r] = 1e-13 * (aj + 1.0)
         lmin[r] = ml - 1e-13 * (al + 1.0)
         jmin[r] = mj - marJ[r]
+    # how far a node's position on the mesh can exceed its index (a uniform mesh up to rounding)
+    emesh = 0.0
+    for i in range(n2):
+        emesh = max(emesh, (x2vals[i] - x0) * inv_dx - i)
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
         base = i1 * n2
         evals = 0                                # (state, input) pairs evaluated, for benchmarks
+        om = np.zeros(n2, np.bool_)
         LL = np.full(nu, np.inf)
         LJ = np.full(nu, np.inf)
         key = np.full(nu, np.inf)
@@ -215,10 +222,26 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 phase[u], key[u] = 0.0, LJ[u]
             else:
                 phase[u], key[u] = 1.0, LL[u]
-        # phase, then key, then input index (stable sorts: key first, then phase)
-        o1 = np.argsort(key, kind="mergesort")
-        o2 = np.argsort(phase[o1], kind="mergesort")
-        order = o1[o2]
+        # phase, then key, then input index: each phase's inputs in index order, then a stable
+        # sort of each by its key (the hard-infeasible phase 2 is never visited)
+        p0 = np.empty(nu, np.int64)
+        p1 = np.empty(nu, np.int64)
+        n0 = 0
+        n1p = 0
+        for u in range(nu):
+            if phase[u] == 0.0:
+                p0[n0] = u
+                n0 += 1
+            elif phase[u] == 1.0:
+                p1[n1p] = u
+                n1p += 1
+        order = np.empty(n0 + n1p, np.int64)
+        s0 = np.argsort(key[p0[:n0]], kind="mergesort")
+        for o in range(n0):
+            order[o] = p0[s0[o]]
+        s1 = np.argsort(key[p1[:n1p]], kind="mergesort")
+        for o in range(n1p):
+            order[n0 + o] = p1[s1[o]]
         bj = np.full(n2, np.inf)
         bl = np.full(n2, np.inf)
         arg = np.zeros(n2, np.int64)
@@ -231,92 +254,127 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
         seg_b = np.empty(n2 // 2 + 1, np.int64)
         seg_a[0], seg_b[0] = 0, n2
         nseg = 1
-        for o in range(nu):
+        rm = np.zeros(n2, np.bool_)
+        one = np.uint64(1)
+        un2 = np.uint64(n2)
+        covered = n2                             # nodes in the runs seg_a/seg_b
+        for o in range(n0 + n1p):
             u = order[o]
-            if phase[u] == 2.0:
-                break                         # only hard-infeasible inputs are left
             ll, lj = LL[u], LJ[u]
-            m = 0
-            for s in range(nseg):
-                i = seg_a[s]
-                b = seg_b[s]
-                while i < b:
-                    while i < b and not ((bl[i] > 0.0 and ll <= bl[i]) or (ll <= 0.0 and lj <= bj[i])):
-                        i += 1
-                    if i == b:
-                        break
-                    j = i + 1
-                    while j < b and ((bl[j] > 0.0 and ll <= bl[j]) or (ll <= 0.0 and lj <= bj[j])):
-                        j += 1
-                    seg_a[m] = i
-                    seg_b[m] = j
-                    m += 1
-                    i = j
-            nseg = m
-            if nseg == 0:
-                break                         # the open sets only shrink: nothing can change
+            rowf = ll <= 0.0
             c = cost[i1, u]
             r1 = next1[i1, u]
             row = r1 * n2
             w1 = next1_w[i1, u]
             g1 = level1[i1, u]
-            near = local and w1 == 0.0 and ll <= 0.0
+            near = local and w1 == 0.0 and rowf
             dh = rise[i1, u]
             mJ = marJ[r1]
+            if near:
+                # the local bound at node i on a uniform mesh: at position i + sh (sh >= the true offset)
+                sh = dh * inv_dx + 1e-8 + emesh + 1e-9
+                K = int(math.floor(sh))
+                tK = sh - K
+                b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
+                b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
+            else:
+                K, tK, b_lo, b_hi = 0, 0.0, -np.inf, -np.inf
+            # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
+            # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
+            nrow = 0
             for s in range(nseg):
-                a = seg_a[s]
+                a0 = seg_a[s]
                 b0 = seg_b[s]
-                b = b0
-                while a < b0:
-                    # the next run of this segment that the per-node bounds leave open
-                    while a < b0 and not _open_at(a, u, bl, bj, arg, floor2, near, c, x2vals[a] + dh, x0, inv_dx,
-                                                  n2, J_next, pJ, row, mJ):
-                        a += 1
-                    if a == b0:
+                ia = min(max(a0, -K), b0) if near else b0
+                ib = max(min(b0, n2 - 1 - K), ia) if near else b0
+                for i in range(np.uint64(a0), np.uint64(ia)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, rm, om)
+                if ib > ia:
+                    off = np.uint64(row + K)
+                    for i in range(np.uint64(ia), np.uint64(ib)):
+                        q = off + i
+                        bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
+                        nrow += _mask(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, rm, om)
+                for i in range(np.uint64(ib), np.uint64(b0)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, rm, om)
+            if nrow == 0:
+                break                         # the row-open sets only shrink: nothing can change
+            for s in range(nseg):
+                ua0 = np.uint64(seg_a[s])
+                ub0 = np.uint64(seg_b[s])
+                a = ua0
+                while a < ub0:
+                    while a < ub0 and not om[a]:
+                        a += one
+                    if a == ub0:
                         break
-                    b = a + 1
-                    while b < b0 and _open_at(b, u, bl, bj, arg, floor2, near, c, x2vals[b] + dh, x0, inv_dx,
-                                              n2, J_next, pJ, row, mJ):
-                        b += 1
+                    b = a + one
+                    while b < ub0 and om[b]:
+                        b += one
                     inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
-                    evals += b - a
-                    for i2 in range(a, b):
-                        jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
+                    evals += np.int64(b - a)
+                    if uniform:
+                        for i2 in range(a, b):
+                            jj[i2], tw[i2] = _weights_uniform(x2n[i2], x0, dx, n2)
+                    else:
+                        for i2 in range(a, b):
+                            jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
                     for i2 in range(a, b):
                         if not ok[i2]:
                             continue
-                        j = row + jj[i2]
+                        j = np.uint64(row + jj[i2])
                         t = tw[i2]
-                        lv = _lin(L_next[j], L_next[j + 1], t)
+                        lv = _lin(L_next[j], L_next[j + one], t)
                         if w1 > 0.0:
-                            lv = _lin(lv, _lin(L_next[j + n2], L_next[j + n2 + 1], t), w1)
+                            lv = _lin(lv, _lin(L_next[j + un2], L_next[j + un2 + one], t), w1)
                         gi = g[i2] if g[i2] > g1 else g1
                         lc = gi if gi > lv else lv
                         if lc <= 0.0:
                             if not (bl[i2] > 0.0):
                                 # both feasible: cost decides, then the lower input
-                                jv = _lin(J_next[j], J_next[j + 1], t)
+                                jv = _lin(J_next[j], J_next[j + one], t)
                                 if w1 > 0.0:
-                                    jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                                    jv = _lin(jv, _lin(J_next[j + un2], J_next[j + un2 + one], t), w1)
                                 jc = c + jv
                                 if not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
                                     continue
                             else:
-                                jv = _lin(J_next[j], J_next[j + 1], t)
+                                jv = _lin(J_next[j], J_next[j + one], t)
                                 if w1 > 0.0:
-                                    jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                                    jv = _lin(jv, _lin(J_next[j + un2], J_next[j + un2 + one], t), w1)
                                 jc = c + jv
                             bl[i2] = lc
                             bj[i2] = jc
                             arg[i2] = u
                         elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
-                            jv = _lin(J_next[j], J_next[j + 1], t)
+                            jv = _lin(J_next[j], J_next[j + one], t)
                             if w1 > 0.0:
-                                jv = _lin(jv, _lin(J_next[j + n2], J_next[j + n2 + 1], t), w1)
+                                jv = _lin(jv, _lin(J_next[j + un2], J_next[j + un2 + one], t), w1)
                             bl[i2] = lc
                             bj[i2] = c + jv
                             arg[i2] = u
                     a = b
+            if 4 * nrow < 3 * covered:
+                # the runs of row-open nodes, for the inputs after this one (their row-open sets
+                # are subsets of this input's)
+                m = 0
+                for s in range(nseg):
+                    a = np.uint64(seg_a[s])
+                    b0 = np.uint64(seg_b[s])
+                    while a < b0:
+                        while a < b0 and not rm[a]:
+                            a += one
+                        if a == b0:
+                            break
+                        b = a + one
+                        while b < b0 and rm[b]:
+                            b += one
+                        seg_a[m] = a
+                        seg_b[m] = b
+                        m += 1
+                        a = b
+                nseg = m
+                covered = nrow
         for i2 in range(n2):
             out_J[base + i2] = bj[i2]
             out_L[base + i2] = bl[i2]

@@ -41,7 +41,9 @@ def pack_row(aux_u, soc, tab_t, lo_i, hi_i, out_next, out_ok):
         out_ok[i] = deliv & (s >= lo) & (s <= hi) & (nxt >= lo) & (nxt <= hi)
 
 
-@numba.njit(error_model="numpy", cache=True)
+# inlined into the level-set kernel: it is called on runs of a dozen nodes on average, where a
+# call's argument passing cost as much as the loop (measured: 5-10% of the recursion)
+@numba.njit(inline="always", error_model="numpy", cache=True)
 def pack_level(aux_u, soc, tab_t, lo_i, hi_i, out_next, out_ok, out_g):
     """Next SOC, deliverability and the SOC-limit violation ``g`` (<= 0: inside) for nodes lo..hi-1."""
     P, drop = aux_u[0], aux_u[1]
