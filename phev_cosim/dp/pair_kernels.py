@@ -50,14 +50,15 @@ _SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powert
 
 
 def _make_driver(tag: str):
-    @numba.njit(cache=True, error_model="numpy")
+    @numba.njit(cache=True, error_model="numpy", parallel=True)
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
-        """Every evaluated pair of every row and step (the layout of mechanical_blocks)."""
+        """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
+        in parallel (each writes its own slots)."""
         _ = tag                 # in the closure, so in numba's cache key
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
-        for r in range(r0 + n_run):
+        for r in numba.prange(r0 + n_run):
             for j in range(2 if r < r0 else nu):
                 if r < r0:
                     case, w0, T_e, wt = (pair.OFF2OFF if j == 0 else pair.OFF2ON), 0.0, 0.0, 0.0
