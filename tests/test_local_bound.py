@@ -72,3 +72,30 @@ def test_a_level_floor_that_does_not_hold_is_refused(params, udds):
     prob.inner_level_floor = lambda: floor + 0.01                       # above what every input gives
     with pytest.raises(ProblemError, match="inner_level_floor"):
         check_problem(prob)
+
+
+def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
+    """The stage's compiled rise bound and next engine-speed node against their NumPy
+    definitions (pack_rise_max, Grid.snap): random powers either way, powers the pack cannot
+    deliver and forced drops; speeds between, on, halfway between and beyond the nodes, and NaN."""
+    from ddp import Grid
+    from phev_cosim.dp.stage_kernels import rise_max, snap_many
+    prob = RECOMMENDED.problem(params, udds.window(0, 100), MeshSpec(n_s=121))
+    tab = prob.inner_tables()
+    rng = np.random.default_rng(2)
+    P = np.concatenate([rng.uniform(-6e4, 6e4, 4000), [0.0, 1e9, -1e9]])
+    drop = np.where(rng.random(P.size) < 0.3, rng.uniform(0, 1e-3, P.size), 0.0)
+    aux = np.stack([P, drop], axis=-1)
+    want = pack_rise_max(aux, tab)
+    got = prob._rise_max(aux)
+    assert np.array_equal(got, want) and np.isnan(want).sum() == 0
+    out = np.empty(P.shape)
+    rise_max(P, drop, tab[:, 0].max(), tab[:, 0].min(), tab[:, 1].min(), tab[:, 2].min(), float(tab[0, 3]), out)
+    assert np.array_equal(out, want)
+    for values in (prob.outer_grid.values, np.linspace(0.0, 600.0, 51)):
+        g = Grid.from_values(values)
+        mid = 0.5 * (values[1:] + values[:-1])
+        x = np.concatenate([rng.uniform(values[0] - 50, values[-1] + 50, 3000), values, mid, [np.nan]])
+        idx = np.empty(x.shape, np.int64)
+        snap_many(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x, idx)
+        assert np.array_equal(idx, g.snap(x))

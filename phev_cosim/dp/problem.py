@@ -265,6 +265,12 @@ class PHEVProblem:
         """Next engine-speed node(s): the nearest node, or with ``soc+omega`` the lower running
         node and the weight of the one above (a stop or an engine that stays off: node 0)."""
         if self.interpolation != "soc+omega":
+            if self._compiled_model is not None:      # numba: the compiled twin of Grid.snap
+                from .stage_kernels import snap_many
+                g, x = self.outer_grid, np.ascontiguousarray(omega_next, dtype=float)
+                out = np.empty(x.shape, np.int64)
+                snap_many(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x.reshape(-1), out.reshape(-1))
+                return out, None
             return self.outer_grid.snap(omega_next), None
         on_grid = self.running_grid
         lo, t = inner_weights(on_grid, omega_next)
@@ -473,7 +479,7 @@ class PHEVProblem:
                 "level1": m["speed_margin"] if lvl else None,
                 "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(self.input_case, shape)),
                 "aux": aux,
-                "rise2": pack_rise_max(aux, self._pack_tab) if lvl else None,
+                "rise2": self._rise_max(aux) if lvl else None,
             })
         c = self._chunk[1]
         i = k - c0
@@ -485,6 +491,18 @@ class PHEVProblem:
 
     def inner_tables(self) -> np.ndarray:
         return pack_tables(self.params, self.inner_grid, self.dt)
+
+    def _rise_max(self, aux: np.ndarray) -> np.ndarray:
+        """:func:`pack_rise_max` of a stage chunk, by its compiled twin where numba imports."""
+        tab = self._pack_tab
+        if self._compiled_model is None:
+            return pack_rise_max(aux, tab)
+        from .stage_kernels import rise_max
+        P = np.ascontiguousarray(aux[..., 0]).reshape(-1)
+        drop = np.ascontiguousarray(aux[..., 1]).reshape(-1)
+        out = np.empty(P.shape)
+        rise_max(P, drop, tab[:, 0].max(), tab[:, 0].min(), tab[:, 1].min(), tab[:, 2].min(), float(tab[0, 3]), out)
+        return out.reshape(aux.shape[:-1])
 
     @cached_property
     def _pack_tab(self) -> np.ndarray:

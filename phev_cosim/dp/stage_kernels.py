@@ -1,0 +1,47 @@
+"""Compiled twins of a stage's NumPy bookkeeping, for long drives: the pack's rise bound
+(:func:`phev_cosim.dp.problem.pack_rise_max`) and the next engine-speed node
+(:meth:`ddp.Grid.snap`), the same numbers to the last bit (``tests/test_local_bound.py``).
+
+Measured on the day-long drive at 621 SOC points, these two NumPy passes were about a third of
+the stage tables' time. Compiled with ``cache=True``; used only where numba imports.
+"""
+import math
+
+import numba
+import numpy as np
+
+from ddp.engines.numba_helpers import snap_sorted
+
+from ..model.battery import pack_current
+
+_current = numba.njit(inline="always", cache=True)(pack_current)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def rise_max(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
+    """:func:`~phev_cosim.dp.problem.pack_rise_max` over flat arrays of the powers ``P`` and
+    forced drops ``drop``, given the pack table's extremes."""
+    for i in numba.prange(P.shape[0]):
+        p = P[i]
+        dis = p > 0
+        c = _current(voc_max if dis else voc_min, rdis_min if dis else rch_min, p)
+        r = -(0.0 if c != c else c) * dtq
+        d = drop[i]
+        if d > 0 and -d < r:
+            r = -d
+        out[i] = r + (1e-12 + 1e-9 * abs(r))
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def snap_many(values, uniform, x0, dx, x, out):
+    """:meth:`ddp.Grid.snap` of the flat array ``x`` onto the sorted mesh ``values``."""
+    n = values.shape[0]
+    for i in numba.prange(x.shape[0]):
+        xi = x[i]
+        if n == 1:
+            out[i] = 0
+        elif uniform:
+            u = math.floor((xi - x0) / dx + 0.5)
+            out[i] = 0 if not (u > 0) else (n - 1 if u > n - 1 else int(u))
+        else:
+            out[i] = snap_sorted(values, xi)
