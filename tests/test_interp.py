@@ -73,7 +73,7 @@ def test_cell_and_row_bounds_hold_against_a_dense_sampling():
             if np.isfinite(want):
                 assert _cell_min(a, b, t, a) == pytest.approx(want)
     n2, x0, dx = 41, 0.3, 0.01
-    for trial in range(40):
+    for _ in range(40):
         J = rng.uniform(0.0, 5.0, n2)
         J[rng.random(n2) < 0.3] = INF                     # hard-infeasible nodes anywhere
         pJ = np.minimum.accumulate(J)

@@ -8,7 +8,6 @@ the stage tables' time. Compiled with ``cache=True``; used only where numba impo
 import math
 
 import numba
-import numpy as np
 
 from ddp.engines.numba_helpers import snap_sorted
 
