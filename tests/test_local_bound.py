@@ -79,7 +79,7 @@ def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
     definitions (pack_rise_max, Grid.snap): random powers either way, powers the pack cannot
     deliver and forced drops; speeds between, on, halfway between and beyond the nodes, and NaN."""
     from ddp import Grid
-    from phev_cosim.dp.stage_kernels import rise_max, snap_many
+    from phev_cosim.dp.stage_kernels import rise_max, snap_many, snap_row
     prob = RECOMMENDED.problem(params, udds.window(0, 100), MeshSpec(n_s=121))
     tab = prob.inner_tables()
     rng = np.random.default_rng(2)
@@ -96,6 +96,7 @@ def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
         g = Grid.from_values(values)
         mid = 0.5 * (values[1:] + values[:-1])
         x = np.concatenate([rng.uniform(values[0] - 50, values[-1] + 50, 3000), values, mid, [np.nan]])
-        idx = np.empty(x.shape, np.int64)
-        snap_many(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x, idx)
-        assert np.array_equal(idx, g.snap(x))
+        for snap in (snap_many, snap_row):
+            idx = np.empty(x.shape, np.int64)
+            snap(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x, idx)
+            assert np.array_equal(idx, g.snap(x))

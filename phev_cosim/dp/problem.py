@@ -266,10 +266,11 @@ class PHEVProblem:
         node and the weight of the one above (a stop or an engine that stays off: node 0)."""
         if self.interpolation != "soc+omega":
             if self._compiled_model is not None:      # numba: the compiled twin of Grid.snap
-                from .stage_kernels import snap_many
+                from .stage_kernels import snap_many, snap_row
                 g, x = self.outer_grid, np.ascontiguousarray(omega_next, dtype=float)
                 out = np.empty(x.shape, np.int64)
-                snap_many(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x.reshape(-1), out.reshape(-1))
+                snap = snap_many if x.size > 4096 else snap_row
+                snap(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x.reshape(-1), out.reshape(-1))
                 return out, None
             return self.outer_grid.snap(omega_next), None
         on_grid = self.running_grid

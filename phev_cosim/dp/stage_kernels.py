@@ -31,8 +31,7 @@ def rise_max(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
         out[i] = r + (1e-12 + 1e-9 * abs(r))
 
 
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def snap_many(values, uniform, x0, dx, x, out):
+def _snap_py(values, uniform, x0, dx, x, out):
     """:meth:`ddp.Grid.snap` of the flat array ``x`` onto the sorted mesh ``values``."""
     n = values.shape[0]
     for i in numba.prange(x.shape[0]):
@@ -44,3 +43,9 @@ def snap_many(values, uniform, x0, dx, x, out):
             out[i] = 0 if not (u > 0) else (n - 1 if u > n - 1 else int(u))
         else:
             out[i] = snap_sorted(values, xi)
+
+
+#: for a stage chunk's hundreds of thousands of speeds, on every thread
+snap_many = numba.njit(parallel=True, cache=True, error_model="numpy")(_snap_py)
+#: for a policy's one row: starting the threads costs more than the loop (measured: 35 us a call)
+snap_row = numba.njit(cache=True, error_model="numpy")(_snap_py)
