@@ -108,6 +108,18 @@ def _weights_uniform_py(x, x0, dx, n):
     return i, u - i
 
 
+def _next_run_py(flags, a, end):
+    """The next run ``[a, b)`` of set ``flags`` from ``a`` on, before ``end`` (``a == end``: none);
+    unsigned indices in, unsigned out (the kernels' loops avoid negative-index wrap-around)."""
+    one = np.uint64(1)
+    while a < end and not flags[a]:
+        a += one
+    b = a
+    while b < end and flags[b]:
+        b += one
+    return a, b
+
+
 def _deal_py(n, nt):
     """``0..n-1`` dealt round-robin to ``nt`` threads: thread r's contiguous block of a prange over
     the result holds r, r + nt, r + 2 nt, ... (balances rows of very different cost)."""
@@ -128,3 +140,4 @@ cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
 below = numba.njit(inline="always", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
 weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
+next_run = numba.njit(inline="always", cache=True)(_next_run_py)

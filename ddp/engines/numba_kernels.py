@@ -17,6 +17,7 @@ from .numba_helpers import cell_min as _cell_min
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
 from .numba_helpers import mask as _mask
+from .numba_helpers import next_run as _next_run
 from .numba_helpers import snap_sorted as _snap_sorted
 from .numba_helpers import weights as _weights
 from .numba_helpers import weights_uniform as _weights_uniform
@@ -26,7 +27,7 @@ inner_row = None
 inner_level = None
 
 __all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_cell_min", "_deal", "_lin", "_mask",
-           "_snap_sorted", "_weights", "_weights_uniform"]
+           "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -304,13 +305,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 ub0 = np.uint64(seg_b[s])
                 a = ua0
                 while a < ub0:
-                    while a < ub0 and not om[a]:
-                        a += one
+                    a, b = _next_run(om, a, ub0)
                     if a == ub0:
                         break
-                    b = a + one
-                    while b < ub0 and om[b]:
-                        b += one
                     inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
                     evals += np.int64(b - a)
                     if uniform:
@@ -362,13 +359,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                     a = np.uint64(seg_a[s])
                     b0 = np.uint64(seg_b[s])
                     while a < b0:
-                        while a < b0 and not rm[a]:
-                            a += one
+                        a, b = _next_run(rm, a, b0)
                         if a == b0:
                             break
-                        b = a + one
-                        while b < b0 and rm[b]:
-                            b += one
                         seg_a[m] = a
                         seg_b[m] = b
                         m += 1
