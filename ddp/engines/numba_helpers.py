@@ -57,6 +57,17 @@ def _weights_py(v, x, uniform, x0, dx):
     return i, u - i
 
 
+def _blend_py(V, j, t, w1, n2):
+    """``V`` (flat, outer-major) at inner position ``(j, t)`` of its row, blended with weight
+    ``w1`` with the same position of the next outer row (``n2`` nodes on), as
+    :func:`ddp.interp.lookup`; ``j`` and ``n2`` unsigned."""
+    one = np.uint64(1)
+    v = lin(V[j], V[j + one], t)
+    if w1 > 0.0:
+        v = lin(v, lin(V[j + n2], V[j + n2 + one], t), w1)
+    return v
+
+
 def _cell_min_py(a, b, t, m):
     """A lower bound of :func:`ddp.interp.lin_scalar` ``(a, b, s)`` over ``0 <= s <= t`` (``a``,
     ``b``: a cell's two node values), given ``m <= a`` (callers pass a running minimum up to the
@@ -136,6 +147,7 @@ snap_sorted = numba.njit(inline="always", cache=True)(_snap_sorted_py)
 deal = numba.njit(cache=True)(_deal_py)
 weights = numba.njit(inline="always", cache=True)(_weights_py)
 lin = numba.njit(inline="always", cache=True)(lin_scalar)
+blend = numba.njit(inline="always", cache=True)(_blend_py)
 cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
 below = numba.njit(inline="always", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)

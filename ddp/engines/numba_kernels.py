@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from .numba_helpers import below as _below
+from .numba_helpers import blend as _blend
 from .numba_helpers import cell_min as _cell_min
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
@@ -26,7 +27,7 @@ from .numba_helpers import weights_uniform as _weights_uniform
 inner_row = None
 inner_level = None
 
-__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_cell_min", "_deal", "_lin", "_mask",
+__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_blend", "_cell_min", "_deal", "_lin", "_mask",
            "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
@@ -321,35 +322,21 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                             continue
                         j = np.uint64(row + jj[i2])
                         t = tw[i2]
-                        lv = _lin(L_next[j], L_next[j + one], t)
-                        if w1 > 0.0:
-                            lv = _lin(lv, _lin(L_next[j + un2], L_next[j + un2 + one], t), w1)
+                        lv = _blend(L_next, j, t, w1, un2)
                         gi = g[i2] if g[i2] > g1 else g1
                         lc = gi if gi > lv else lv
                         if lc <= 0.0:
-                            if not (bl[i2] > 0.0):
-                                # both feasible: cost decides, then the lower input
-                                jv = _lin(J_next[j], J_next[j + one], t)
-                                if w1 > 0.0:
-                                    jv = _lin(jv, _lin(J_next[j + un2], J_next[j + un2 + one], t), w1)
-                                jc = c + jv
-                                if not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
-                                    continue
-                            else:
-                                jv = _lin(J_next[j], J_next[j + one], t)
-                                if w1 > 0.0:
-                                    jv = _lin(jv, _lin(J_next[j + un2], J_next[j + un2 + one], t), w1)
-                                jc = c + jv
-                            bl[i2] = lc
-                            bj[i2] = jc
-                            arg[i2] = u
+                            jc = c + _blend(J_next, j, t, w1, un2)
+                            # both feasible: cost decides, then the lower input
+                            if not (bl[i2] > 0.0) and not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
+                                continue
                         elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
-                            jv = _lin(J_next[j], J_next[j + one], t)
-                            if w1 > 0.0:
-                                jv = _lin(jv, _lin(J_next[j + un2], J_next[j + un2 + one], t), w1)
-                            bl[i2] = lc
-                            bj[i2] = c + jv
-                            arg[i2] = u
+                            jc = c + _blend(J_next, j, t, w1, un2)
+                        else:
+                            continue
+                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
                     a = b
             if 4 * nrow < 3 * covered:
                 # the runs of row-open nodes, for the inputs after this one (their row-open sets

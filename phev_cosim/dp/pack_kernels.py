@@ -41,8 +41,8 @@ def pack_row(aux_u, soc, tab_t, lo_i, hi_i, out_next, out_ok):
         out_ok[i] = deliv & (s >= lo) & (s <= hi) & (nxt >= lo) & (nxt <= hi)
 
 
-# inlined into the level-set kernel: it is called on runs of a dozen nodes on average, where a
-# call's argument passing cost as much as the loop (measured: 5-10% of the recursion)
+# inlined into the level-set kernel, which calls it on runs of a dozen nodes on average:
+# measured 5-10% faster recursion inlined than called
 @numba.njit(inline="always", error_model="numpy", cache=True)
 def pack_level(aux_u, soc, tab_t, lo_i, hi_i, out_next, out_ok, out_g):
     """Next SOC, deliverability and the SOC-limit violation ``g`` (<= 0: inside) for nodes lo..hi-1."""
