@@ -105,6 +105,9 @@ class SeparableProblem(Protocol):
         """Level at the last sample per state (``<= 0``: feasible), shape ``(n1 * n2,)``."""
         ...
 
+    # optional: the stage of one outer node, a Stage of arrays (1, n_u) equal to stage(k)'s row
+    # i1 (a forward pass reads one row per step); checked by check_problem.
+    #   def stage_row(self, k: int, i1: int) -> Stage
     # optional, where level_set is True: per inner node, a lower bound of the inner level ``g``
     # under every input (lets the numba kernel leave a node whose level is at it); checked by
     # check_problem.  def inner_level_floor(self) -> np.ndarray: (n2,)
@@ -201,3 +204,10 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                     u, i2 = (int(v[0]) for v in np.nonzero(over))
                     raise ProblemError(f"problem.stage({k}).rise2 at node {i1}, input {u}: {st.rise2[i1, u]!r}, "
                                        f"but inner node {i2} rises by {x_np[u, i2] - x2[i2]!r}")
+        stage_row = getattr(problem, "stage_row", None)
+        for i1 in sorted({0, n1 // 2, n1 - 1}) if stage_row is not None else ():
+            row = stage_row(k, i1)
+            for name in ("cost", "feasible", "valid", "next1", "aux", "next1_w", "level1", "rise2"):
+                a, b = getattr(row, name), getattr(st, name)
+                if (a is None) != (b is None) or (b is not None and not np.array_equal(a, b[i1:i1 + 1])):
+                    raise ProblemError(f"problem.stage_row({k}, {i1}).{name} differs from problem.stage({k}).{name}[{i1}]")

@@ -31,7 +31,8 @@ def start_index(problem: SeparableProblem, sol: Solution, x2_0: float, x1_0: flo
 
 
 def rollout(problem: SeparableProblem, sol: Solution, x2_0: float, x1_0: float | None = None) -> Rollout:
-    """Forward pass from ``(x1_0, x2_0)`` (thesis B.1)."""
+    """Forward pass from ``(x1_0, x2_0)`` (thesis B.1). Reads one outer row per step where the
+    problem has the optional ``stage_row`` hook, else every step's whole stage."""
     N, n2 = sol.n_steps, sol.n2
     i1 = np.empty(N + 1, np.int64)
     i2 = np.empty(N + 1, np.int64)
@@ -42,20 +43,21 @@ def rollout(problem: SeparableProblem, sol: Solution, x2_0: float, x1_0: float |
     i1[0], i2[0] = start_index(problem, sol, x2_0, x1_0)
     tab = problem.inner_tables()
     pen = float(problem.infeasible_cost)
+    stage_row = getattr(problem, "stage_row", None)
     for k in range(N):
-        st = problem.stage(k)
         a, b = i1[k], i2[k]
+        st, r = (stage_row(k, int(a)), 0) if stage_row is not None else (problem.stage(k), a)
         uk = int(sol.policy[k, a * n2 + b])
         u[k] = uk
-        if not st.valid[a, uk]:
+        if not st.valid[r, uk]:
             cost[k], feas[k], raw[k] = pen, False, problem.inner_grid.values[b]
             i1[k + 1], i2[k + 1] = a, b
             continue
-        x2n, ok = problem.inner_numpy(st.aux[a, uk][None, :], problem.inner_grid.values[b:b + 1], tab[b][None, :])
+        x2n, ok = problem.inner_numpy(st.aux[r, uk][None, :], problem.inner_grid.values[b:b + 1], tab[b][None, :])
         x2n, ok = float(x2n[0]), bool(ok[0])
-        f = bool(st.feasible[a, uk]) and ok
-        cost[k] = st.cost[a, uk] + (0.0 if f else pen)
+        f = bool(st.feasible[r, uk]) and ok
+        cost[k] = st.cost[r, uk] + (0.0 if f else pen)
         feas[k], raw[k] = f, x2n
-        i1[k + 1] = st.next1[a, uk]
+        i1[k + 1] = st.next1[r, uk]
         i2[k + 1] = int(problem.inner_grid.snap(x2n))
     return Rollout(i1, i2, u, cost, feas, raw)

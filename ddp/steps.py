@@ -136,7 +136,9 @@ def _row_of(a, k: int) -> np.ndarray:
     return a.row(k) if isinstance(a, RowFile) else a[k]
 
 KINDS = ("f32", "level16")
-_ZERO = 32767          # level16: the code of exactly 0
+_ONES = np.ones(1)
+#: level16: the code of exactly 0, and the code of ``inf``
+LEVEL16_ZERO, LEVEL16_INF = 32767, 65535
 
 
 def _encode_level16_py(v, n1, n2, out, sn, sp):
@@ -150,20 +152,20 @@ def _encode_level16_py(v, n1, n2, out, sn, sp):
                     lo = x
                 elif x > hi:
                     hi = x
-        a = -lo / _ZERO if lo < 0 else 1.0
-        b = hi / (65534 - _ZERO) if hi > 0 else 1.0
+        a = -lo / LEVEL16_ZERO if lo < 0 else 1.0
+        b = hi / (65534 - LEVEL16_ZERO) if hi > 0 else 1.0
         sn[r], sp[r] = a, b
         ia, ib = 1.0 / a, 1.0 / b
         for i in range(r * n2, (r + 1) * n2):
             x = v[i]
             if x == np.inf:
-                out[i] = 65535
+                out[i] = LEVEL16_INF
             elif x <= 0:
                 q = np.rint(-x * ia)
-                out[i] = _ZERO - (q if q < _ZERO else _ZERO)
+                out[i] = LEVEL16_ZERO - (q if q < LEVEL16_ZERO else LEVEL16_ZERO)
             else:
                 q = np.rint(x * ib)
-                out[i] = _ZERO + (1 if q < 1 else (65534 - _ZERO if q > 65534 - _ZERO else q))
+                out[i] = LEVEL16_ZERO + (1 if q < 1 else (65534 - LEVEL16_ZERO if q > 65534 - LEVEL16_ZERO else q))
 
 
 _ENCODER = []
@@ -211,8 +213,16 @@ class StepStore:
             return c.astype(np.float64)
         row = (np.arange(self.n1 * self.n2) if idx is None else np.asarray(idx)) // self.n2
         c = c.astype(np.float64)
-        out = np.where(c <= _ZERO, (c - _ZERO) * self.scale[k][row], (c - _ZERO) * self.scale2[k][row])
-        return np.where(c == 65535, np.inf, out)
+        out = np.where(c <= LEVEL16_ZERO, (c - LEVEL16_ZERO) * self.scale[k][row], (c - LEVEL16_ZERO) * self.scale2[k][row])
+        return np.where(c == LEVEL16_INF, np.inf, out)
+
+    def coded(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """Step ``k`` as stored, for a compiled reader that decodes what it reads: the codes (a
+        view), the two per-row scales (ones for float32) and whether the codes are 16-bit."""
+        codes = _row_of(self.codes, k)
+        if self.kind == "f32":
+            return codes, _ONES, _ONES, False
+        return codes, self.scale[k], self.scale2[k], True
 
     def __getitem__(self, k: int) -> np.ndarray:
         return self.decode(k)

@@ -100,7 +100,7 @@ class Controller:
         """The input at step ``k`` from the state (engine ``on`` at ``omega`` rad/s, ``soc``)."""
         pr, reason = self.problem, ""
         if self.policy is not None:
-            c, reason = self.policy.choose_with_fallback(k, omega, soc, on)
+            c, reason = self.policy.choose_with_fallback(k, omega, soc, on, signals=False)
             node, u = c.node, c.u
         else:
             n_s = self.sol.n2

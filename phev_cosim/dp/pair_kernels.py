@@ -50,7 +50,6 @@ _SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powert
 
 
 def _make_driver(tag: str):
-    @numba.njit(cache=True, error_model="numpy", parallel=True)
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
         """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
         in parallel (each writes its own slots)."""
@@ -82,15 +81,19 @@ def _make_driver(tag: str):
                     out_b[1, t, r, j] = res[6]
                     out_b[2, t, r, j] = res[7]
 
+    # a policy's one-row calls on one thread: waking the pool costs more than such a row
+    fill_rows = numba.njit(cache=True, error_model="numpy", parallel=True)(fill)
+    fill_row = numba.njit(cache=True, error_model="numpy")(fill)
+
     @numba.njit(cache=True, error_model="numpy")
     def one(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
         """:func:`pair.pair_step` compiled, for one pair."""
         _ = tag
         return pair.pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g)
-    return fill, one
+    return fill_rows, fill_row, one
 
 
-_fill, pair_one = _make_driver(_SOURCE_TAG)
+_fill, _fill_row, pair_one = _make_driver(_SOURCE_TAG)
 
 
 def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque,
@@ -103,7 +106,7 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     out_f = np.zeros((len(_FLOAT_FIELDS), n_t, rows, nu))
     out_b = np.zeros((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
     f64 = np.ascontiguousarray
-    _fill(model.par, model.flags, model.tab, f64(v, dtype=float), f64(a, dtype=float),
+    (_fill if rows > 1 else _fill_row)(model.par, model.flags, model.tab, f64(v, dtype=float), f64(a, dtype=float),
           f64(cos_g, dtype=float), f64(sin_g, dtype=float), bool(with_off), f64(w_on, dtype=float),
           f64(torque, dtype=float), f64(w_target, dtype=float), out_f, out_b)
     out = {name: out_f[i] for i, name in enumerate(_FLOAT_FIELDS)}

@@ -10,12 +10,14 @@ closed-loop replay (:mod:`phev_cosim.validation.replay`) follows the FMU's.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ddp import Solution
 from ddp.interp import inner_weights, lookup
+from ddp.steps import StepStore
 
 from ..model.battery import pack_maps
 from ..model.params import mpg
@@ -34,6 +36,7 @@ class Choice:
 
     u: int
     node: int               # the engine-speed node whose input table ``u`` indexes
+    omega: float            # the engine speed the step was evaluated at (0: off)
     feasible: bool          # interpolated level <= 0 (a feasible continuation exists)
     level: float
     step_ok: bool           # this step itself violates nothing (hard constraints, SOC and speed limits)
@@ -92,8 +95,22 @@ class InterpolatedPolicy:
         voc, rdis, rch = pack_maps(b, np.array([soc]))
         return np.array([voc[0], rdis[0], rch[0], self._dtq, b.SOC_min, b.SOC_max])
 
-    def choose(self, k: int, omega: float, soc: float, on: bool) -> Choice:
-        """Best input at step ``k`` from the state (engine ``on`` at ``omega``, ``soc``)."""
+    @cached_property
+    def _kernel(self):
+        """The compiled twin of :meth:`_choose_arrays` (:mod:`phev_cosim.dp.policy_kernels`), or
+        None where numba is absent (the policy FMU) or the solution is not stored per step."""
+        if not (isinstance(self.sol.c2g, StepStore) and isinstance(self.sol.level, StepStore)):
+            return None
+        try:
+            from .policy_kernels import choose_row
+        except ImportError:
+            return None
+        return choose_row
+
+    def choose(self, k: int, omega: float, soc: float, on: bool, signals: bool = True) -> Choice:
+        """Best input at step ``k`` from the state (engine ``on`` at ``omega``, ``soc``); the
+        chosen input's model signals (:data:`SIGNALS`) only with ``signals`` (a replay needs
+        the input alone)."""
         pr = self.problem
         row = 0
         if on:
@@ -106,33 +123,56 @@ class InterpolatedPolicy:
         case, T_e, valid = pr.input_case[row], pr.input_torque[row], pr.input_valid[row]
         m = pr.mechanical_row(k, omega, on)
         drop = np.where(m["start"] & pr.options.forced_start_soc_drop, pr.d_soc, 0.0)
+        nxt1, w1 = pr.outer_next(m["omega_ce_next"], case)
+        keep = (case == ON2ON) if on else (case != OFF2ON)
+        hard0 = ~(valid & m["hard_feasible"])
+        cost = pr.step_cost(m["fuel_g"], m["miss_J"])
+        choose = self._choose_compiled if self._kernel is not None else self._choose_arrays
+        u, bl, soc_next, g_u, hard_u = choose(k, m, drop, hard0, cost, keep, soc, nxt1, w1)
+        step_ok = bool(not hard_u and max(g_u, m["speed_margin"][u]) <= 0)
+        sig = pr.input_signals(k, omega, on, u, SIGNALS) if signals else {}
+        w_next = float(m["omega_ce_next"][u])
+        if pr.interpolation == "soc" and w_next > 0:
+            w_next = float(pr.outer_grid.values[max(1, int(pr.outer_grid.snap(w_next)))])
+        return Choice(u=u, node=row, omega=float(omega) if on else 0.0, feasible=bool(bl <= 0), level=float(bl), step_ok=step_ok,
+                      cost_gal=float(m["fuel_g"][u] * pr.params.grams_to_gallons),
+                      soc_next=float(soc_next), omega_next=w_next, case=int(case[u]),
+                      T_e=float(T_e[u]), P_batt=float(m["P_batt"][u]), fuel_g=float(m["fuel_g"][u]), signals=sig)
+
+    def _choose_arrays(self, k, m, drop, hard0, cost, keep, soc, nxt1, w1):
+        """The choice over the row's inputs in arrays: ``(u, level, soc_next, g, hard)`` of it."""
+        pr = self.problem
         aux = np.stack([m["P_batt"], drop], axis=-1)
-        x2n, ok, g = inner_numpy_level(aux, np.full(case.shape, soc), self._tab(soc)[None, :])
+        x2n, ok, g = inner_numpy_level(aux, np.full(drop.shape, soc), self._tab(soc)[None, :])
         # the level of a choice counts the SOC limits at the step's end only: a plant state
         # already outside them adds the same violation to every input and would hide which
         # inputs recover (formulation §9, "Recovery"); inside them this changes no choice
         b = pr.params.battery
         g_next = np.maximum(b.SOC_min - x2n, x2n - b.SOC_max)
-        nxt1, w1 = pr.outer_next(m["omega_ce_next"], case)
         lo2, t2 = inner_weights(pr.inner_grid, x2n)
         L = lookup(self.sol.level.step(k + 1), self.n2, nxt1, w1, lo2, t2)
         J = lookup(self.sol.c2g.step(k + 1), self.n2, nxt1, w1, lo2, t2)
-        cost = m["fuel_g"] * pr.params.grams_to_gallons
-        hard = ~(valid & m["hard_feasible"] & ok)
+        hard = hard0 | ~ok
         Lc = np.where(hard, np.inf, np.maximum(np.maximum(g_next, m["speed_margin"]), L))
-        Jc = np.where(hard, np.inf, pr.step_cost(m["fuel_g"], m["miss_J"]) + J)
-        u = best_choice(Lc, Jc, keep=(case == ON2ON) if on else (case != OFF2ON))
-        bl = Lc[u]
-        step_ok = bool(not hard[u] and max(g[u], m["speed_margin"][u]) <= 0)
-        sig = pr.input_signals(k, omega, on, u, SIGNALS)
-        w_next = float(m["omega_ce_next"][u])
-        if pr.interpolation == "soc" and w_next > 0:
-            w_next = float(pr.outer_grid.values[max(1, int(pr.outer_grid.snap(w_next)))])
-        return Choice(u=u, node=row, feasible=bool(bl <= 0), level=float(bl), step_ok=step_ok, cost_gal=float(cost[u]),
-                      soc_next=float(x2n[u]), omega_next=w_next, case=int(case[u]),
-                      T_e=float(T_e[u]), P_batt=float(m["P_batt"][u]), fuel_g=float(m["fuel_g"][u]), signals=sig)
+        Jc = np.where(hard, np.inf, cost + J)
+        u = best_choice(Lc, Jc, keep=keep)
+        return u, Lc[u], x2n[u], g[u], hard[u]
 
-    def choose_with_fallback(self, k: int, omega: float, soc: float, on: bool) -> tuple[Choice, str]:
+    def _choose_compiled(self, k, m, drop, hard0, cost, keep, soc, nxt1, w1):
+        """:meth:`_choose_arrays` by its compiled twin (the same numbers)."""
+        g = self.problem.inner_grid
+        pack = np.concatenate(([soc], self._tab(soc)))
+        J, J1, J2, Jq = self.sol.c2g.coded(k + 1)
+        L, L1, L2, Lq = self.sol.level.coded(k + 1)
+        blend = w1 is not None
+        u, bl, soc_next, g_u, hard_u = self._kernel(
+            m["P_batt"], drop, hard0, m["speed_margin"], cost, keep, True, nxt1,
+            w1 if blend else np.zeros(len(drop)), blend, pack, g.values, g.uniform, g.x0, g.dx if g.dx else 1.0,
+            self.sol.n1, self.n2, np.asarray(J), J1, J2, Jq, np.asarray(L), L1, L2, Lq)
+        return int(u), float(bl), float(soc_next), float(g_u), bool(hard_u)
+
+    def choose_with_fallback(self, k: int, omega: float, soc: float, on: bool,
+                             signals: bool = True) -> tuple[Choice, str]:
         """:meth:`choose`, or, when no input has a feasible continuation from the plant's state,
         the choice at the nearest engine-speed node (in the same on/off state) that has one.
 
@@ -140,12 +180,12 @@ class InterpolatedPolicy:
         the fallback keeps the engine's state, so it never toggles the engine by itself. SOC
         needs no search: it is carried exactly. Returns the choice and the reason ("" if none).
         """
-        c = self.choose(k, omega, soc, on)
+        c = self.choose(k, omega, soc, on, signals)
         if c.feasible or not on:
             return c, ""
         nodes = self.problem.outer_grid.values[1:]
         for w in nodes[np.argsort(np.abs(nodes - omega), kind="stable")]:
-            alt = self.choose(k, float(w), soc, True)
+            alt = self.choose(k, float(w), soc, True, signals)
             if alt.feasible:
                 return alt, f"no feasible input at {omega:.1f} rad/s; used the node at {w:.1f} rad/s"
         return c, f"no feasible input at any engine speed (least violation {c.level:.3g} chosen)"
@@ -178,13 +218,13 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
     pol = InterpolatedPolicy(problem, sol)
     w = pol.start_omega(soc0) if omega0 is None else float(omega0)
     s, on = float(soc0), w > 0
-    rows, infeasible, moved = [], 0, 0
+    rows, path, infeasible, moved = [], [], 0, 0
     pen = problem.infeasible_cost
     for k in range(sol.n_steps):
         # as the replay: if the continuous engine speed has left the feasible set (by less than a
         # cell, where a hard limit is resolved to the nearest node), continue from the nearest
         # engine-speed node that has a feasible input; counted in the summary
-        c, reason = pol.choose_with_fallback(k, w, s, on)
+        c, reason = pol.choose_with_fallback(k, w, s, on, signals=False)
         moved += bool(reason) and c.feasible
         # what the prediction does at this step, not what the interpolated level expects of its
         # future (a start node next to the feasible set's boundary can read a level just above
@@ -194,14 +234,21 @@ def forward_interpolated(problem: PHEVProblem, sol: Solution, soc0: float,
         rows.append({
             "t_s": k * problem.dt, "v_mps": problem.cycle.speed[k], "a_mps2": problem.cycle.accel[k],
             "omega_ce": w, "soc": s, "node_w": c.node, "input": c.u, "case": CASE_NAMES[c.case], "T_e": c.T_e,
-            **c.signals, "P_batt": c.P_batt, "fuel_g": c.fuel_g,
+            "P_batt": c.P_batt, "fuel_g": c.fuel_g,
             "cost_gal": c.cost_gal + (0.0 if step_ok else pen), "feasible": step_ok, "level": c.level,
             "soc_next_model": c.soc_next, "soc_next": c.soc_next, "omega_ce_next": c.omega_next,
             "free_step": False, "wasted_step": False, "fallback": reason,
         })
+        path.append((k, c.omega, on, c.u))
         on = c.case in (ON2ON, OFF2ON)
         w, s = (c.omega_next if on else 0.0), c.soc_next
     df = pd.DataFrame(rows)
+    # the chosen inputs' signals along the path in one go (as one model call per step would give)
+    sig = problem.input_signals_along(*(np.array(x) for x in zip(*path)), SIGNALS) if path else \
+        {name: np.zeros(0) for name in SIGNALS}
+    at = df.columns.get_loc("T_e") + 1
+    for i, name in enumerate(SIGNALS):
+        df.insert(at + i, name, sig[name])
     fuel_g = float(df["fuel_g"].sum())
     fuel = fuel_g * problem.params.grams_to_gallons
     miles = problem.cycle.distance_mi

@@ -463,25 +463,51 @@ class PHEVProblem:
                                 grade=0.0 if self._grade is None else float(self._grade[k]))
         return {name: float(m.signals[name]) for name in names}
 
+    def input_signals_along(self, ks, omega, on, u, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """:meth:`input_signals` along a path: steps ``ks``, states (``on`` at ``omega``) and
+        inputs ``u``, arrays of one length; the same numbers as one call per step (tested), in
+        two array calls of the model (steered running inputs, and all others)."""
+        ks, omega, u = np.asarray(ks, np.int64), np.asarray(omega, float), np.asarray(u, np.int64)
+        on = np.asarray(on, bool)
+        row = np.where(on, np.maximum(1, self.outer_grid.snap(np.where(on, omega, 0.0))), 0)
+        w = np.where(on, omega, 0.0)
+        case = self.input_case[row, u]
+        steered = on & (case == ON2ON) & bool(self.speed_steps)
+        out = {name: np.empty(len(ks)) for name in names}
+        for sel, w_next in ((steered, self.steer_target(row, u)), (~steered, None)):
+            if not sel.any():
+                continue
+            k = ks[sel]
+            m = ddp_mechanical_step(self.params, case[sel], w[sel], self.input_torque[row, u][sel], self.cycle.speed[k],
+                                    self._accel[k], self.dt, self.options,
+                                    omega_next=None if w_next is None else w_next[sel],
+                                    grade=0.0 if self._grade is None else self._grade[k])
+            for name in names:
+                out[name][sel] = m.signals[name]
+        return out
+
+    def _stage_fields(self, m: dict[str, np.ndarray], case: np.ndarray, valid: np.ndarray) -> dict:
+        """A stage's fields from the SOC-free tables ``m`` (any leading shape ending in the
+        engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
+        drop = np.where(m["start"] & self.options.forced_start_soc_drop, self.d_soc, 0.0)
+        lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
+        aux = np.stack([m["P_batt"], drop], axis=-1)
+        return {
+            "cost": self.step_cost(m["fuel_g"], m["miss_J"]),
+            "feasible": (m["hard_feasible"] if lvl else m["feasible"]) & valid,
+            "level1": m["speed_margin"] if lvl else None,
+            "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(case, m["P_batt"].shape)),
+            "aux": aux,
+            "rise2": self._rise_max(aux) if lvl else None,
+        }
+
     def stage(self, k: int) -> Stage:
         # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical
         # part depends on the cycle only, not on the recursion), then serves them one by one.
         c0 = (k // STAGE_CHUNK) * STAGE_CHUNK
         if self._chunk is None or self._chunk[0] != c0:
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
-            m = self._mechanical_tables(ks)
-            drop = np.where(m["start"] & self.options.forced_start_soc_drop, self.d_soc, 0.0)
-            shape = m["P_batt"].shape
-            lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
-            aux = np.stack([m["P_batt"], drop], axis=-1)
-            self._chunk = (c0, {
-                "cost": self.step_cost(m["fuel_g"], m["miss_J"]),
-                "feasible": (m["hard_feasible"] if lvl else m["feasible"]) & self.input_valid,
-                "level1": m["speed_margin"] if lvl else None,
-                "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(self.input_case, shape)),
-                "aux": aux,
-                "rise2": self._rise_max(aux) if lvl else None,
-            })
+            self._chunk = (c0, self._stage_fields(self._mechanical_tables(ks), self.input_case, self.input_valid))
         c = self._chunk[1]
         i = k - c0
         nxt, w = c["next1_w"]
@@ -489,6 +515,18 @@ class PHEVProblem:
                      next1=nxt[i], aux=c["aux"][i], next1_w=None if w is None else w[i],
                      level1=None if c["level1"] is None else c["level1"][i],
                      rise2=None if c["rise2"] is None else c["rise2"][i])
+
+    def stage_row(self, k: int, i1: int) -> Stage:
+        """:meth:`stage` ``k`` at engine-speed node ``i1`` alone (arrays of one row, the same
+        numbers): what a forward pass along the mesh reads, one row per step."""
+        on = i1 > 0
+        m = self.mechanical_row(k, float(self.outer_grid.values[i1]) if on else 0.0, on)
+        m = {name: arr[None, :] for name, arr in m.items()}
+        rows = slice(i1, i1 + 1)
+        c = self._stage_fields(m, self.input_case[rows], self.input_valid[rows])
+        nxt, w = c["next1_w"]
+        return Stage(cost=c["cost"], feasible=c["feasible"], valid=self.input_valid[rows], next1=nxt, aux=c["aux"],
+                     next1_w=w, level1=c["level1"], rise2=c["rise2"])
 
     def inner_tables(self) -> np.ndarray:
         return pack_tables(self.params, self.inner_grid, self.dt)
