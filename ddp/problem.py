@@ -33,6 +33,15 @@ import numpy as np
 from .grid import Grid
 
 
+def _all_finite(a: np.ndarray) -> bool:
+    """Every value finite (NaN makes the least value NaN): two reductions, no temporary array."""
+    return a.size == 0 or bool(np.isfinite(a.min()) and np.isfinite(a.max()))
+
+
+def _any_nan(a: np.ndarray) -> bool:
+    return a.size > 0 and bool(np.isnan(a.min()))
+
+
 @dataclass(frozen=True, eq=False)
 class Stage:
     """Outer part of one step, arrays of shape ``(n1, n_u)`` (``aux``: ``(n1, n_u, n_aux)``)."""
@@ -56,13 +65,13 @@ class Stage:
                 raise ValueError(f"Stage.{name}: expected shape {(n1, n_u)}, got {a.shape}")
         if self.aux.ndim != 3 or self.aux.shape[:2] != (n1, n_u):
             raise ValueError(f"Stage.aux: expected shape {(n1, n_u, 'n_aux')}, got {self.aux.shape}")
-        if not np.all(np.isfinite(self.cost)) or not np.all(np.isfinite(self.aux)):
+        if not (_all_finite(self.cost) and _all_finite(self.aux)):
             raise ValueError("Stage.cost/aux: non-finite values would leak into the cost-to-go")
         if self.next1.min() < 0 or self.next1.max() >= n1_max:
             raise ValueError("Stage.next1: outer index out of range")
-        if self.level1 is not None and (self.level1.shape != (n1, n_u) or np.isnan(self.level1).any()):
+        if self.level1 is not None and (self.level1.shape != (n1, n_u) or _any_nan(self.level1)):
             raise ValueError(f"Stage.level1: expected non-NaN values of shape {(n1, n_u)}")
-        if self.rise2 is not None and (self.rise2.shape != (n1, n_u) or np.isnan(self.rise2).any()):
+        if self.rise2 is not None and (self.rise2.shape != (n1, n_u) or _any_nan(self.rise2)):
             raise ValueError(f"Stage.rise2: expected non-NaN values of shape {(n1, n_u)}")
         if self.next1_w is not None:
             w = self.next1_w

@@ -413,16 +413,21 @@ class PHEVProblem:
                 out[name][:, rows, cols] = np.broadcast_to(m.signals[name], blk)
         return out
 
-    def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
-        """The SOC-free tables of steps ``ks``, shape ``(len(ks), n_w, n_inputs)`` (:meth:`mechanical_blocks`
-        on the whole engine-speed mesh)."""
+    def _mechanical_unique(self, ks: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The SOC-free tables of the distinct steps among ``ks`` (:meth:`mechanical_blocks` on the
+        whole engine-speed mesh, shape ``(n_distinct, n_w, n_inputs)``) and, per step of ``ks``,
+        its row among them."""
         # a cycle repeats (speed, acceleration[, grade]) triples (standstill above all): evaluate each once
         cols = [self.cycle.speed[ks], self._accel[ks]] + ([] if self._grade is None else [self._grade[ks]])
         va, inv = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
         g = 0.0 if self._grade is None else va[:, 2, None, None]
         out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
                                      grade=g)
-        inv = inv.ravel()
+        return out, inv.ravel()
+
+    def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
+        """The SOC-free tables of steps ``ks``, shape ``(len(ks), n_w, n_inputs)``."""
+        out, inv = self._mechanical_unique(ks)
         return {name: arr[inv] for name, arr in out.items()}
 
     def mechanical_row(self, k: int, omega: float, on: bool, signals: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
@@ -507,9 +512,11 @@ class PHEVProblem:
         c0 = (k // STAGE_CHUNK) * STAGE_CHUNK
         if self._chunk is None or self._chunk[0] != c0:
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
-            self._chunk = (c0, self._stage_fields(self._mechanical_tables(ks), self.input_case, self.input_valid))
+            # the stage fields of the distinct steps only; a step reads its row among them
+            tables, inv = self._mechanical_unique(ks)
+            self._chunk = (c0, self._stage_fields(tables, self.input_case, self.input_valid), inv)
         c = self._chunk[1]
-        i = k - c0
+        i = int(self._chunk[2][k - c0])
         nxt, w = c["next1_w"]
         return Stage(cost=c["cost"][i], feasible=c["feasible"][i], valid=self.input_valid,
                      next1=nxt[i], aux=c["aux"][i], next1_w=None if w is None else w[i],
