@@ -122,6 +122,8 @@ def run_bench(params: Params, cycle: DriveCycle, cases: list[Case], reps: int = 
     df["ns_per_pair"] = df["kernel_s"] / df["pairs"] * 1e9
     df["ns_per_evaluated_pair"] = df["kernel_s"] / df["pairs_evaluated"].clip(lower=1) * 1e9
     df["pruned_share"] = 1.0 - df["pairs_evaluated"] / df["pairs"]
+    # the rest of a solve: chiefly writing the per-step storage (policy, J, L) into fresh memory
+    df["other_s"] = df["solve_s"] - df["stage_s"] - df["kernel_s"]
     df["gamma_s_per_step"] = df["solve_s"] / df["steps"]
     df["thesis_gamma"] = [THESIS_B2.get(n, (np.nan,) * 3)[2] if cycle.name == "udds" else np.nan
                           for n in df["soc_points"]]
@@ -135,7 +137,7 @@ def run_bench(params: Params, cycle: DriveCycle, cases: list[Case], reps: int = 
 def bench_markdown(df: pd.DataFrame, floor: float, command: str, machine: str, cycle: str) -> str:
     g = df.groupby(["soc_points", "variant", "engine"], sort=False).agg(
         solve_s=("solve_s", "median"), stage_s=("stage_s", "median"), kernel_s=("kernel_s", "median"),
-        ratio=("ratio_to_thesis", "median"), ratio_max=("ratio_to_thesis", "max"),
+        other_s=("other_s", "median"), ratio=("ratio_to_thesis", "median"), ratio_max=("ratio_to_thesis", "max"),
         ns_pair=("ns_per_pair", "median"), ns_eval=("ns_per_evaluated_pair", "median"),
         pruned=("pruned_share", "median"), rss=("peak_rss_MiB", "max"), sol=("solution_MiB", "max"),
         speedup=("speedup_vs_thesis", "median")).reset_index()
@@ -143,15 +145,17 @@ def bench_markdown(df: pd.DataFrame, floor: float, command: str, machine: str, c
     L = [f"Command: `{command}`", "", f"Machine: {machine}", "",
          f"Full {cycle} solves as `validate` runs them (per-step feasibility; J and L of every step for the "
          f"level-set variants), n_w = n_T = 50, each in a fresh process; medians over {reps} repetition(s) in "
-         f"alternating order. Floor micro-kernel in the same run: **{floor:.2f} ns per element** on all threads.", "",
-         "| SOC pts | variant | engine | solve (s) | model (s) | kernel (s) | x thesis variant | ns/pair (all) "
-         "| ns/pair (evaluated) | pruned | peak RSS (MiB) | solution (MiB) | speed-up vs thesis B.2 |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+         f"alternating order. Floor micro-kernel in the same run: **{floor:.2f} ns per element** on all threads. "
+         "\"other\" is the rest of a solve, chiefly writing each step's policy (and J and L) into the "
+         "solution's storage, memory the process touches for the first time.", "",
+         "| SOC pts | variant | engine | solve (s) | model (s) | kernel (s) | other (s) | x thesis variant "
+         "| ns/pair (all) | ns/pair (evaluated) | pruned | peak RSS (MiB) | solution (MiB) | speed-up vs thesis B.2 |",
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in g.to_dict("records"):
         sp = f"{r['speedup']:.0f}x" if np.isfinite(r["speedup"]) else "-"
         ratio = f"{r['ratio']:.2f}" + (f" (worst {r['ratio_max']:.2f})" if reps > 1 else "")
         L.append(f"| {r['soc_points']} | {r['variant']} | {r['engine']} | {r['solve_s']:.2f} | {r['stage_s']:.2f} | "
-                 f"{r['kernel_s']:.2f} | {ratio} | {r['ns_pair']:.3f} | {r['ns_eval']:.2f} | {r['pruned']:.1%} | "
+                 f"{r['kernel_s']:.2f} | {r['other_s']:.2f} | {ratio} | {r['ns_pair']:.3f} | {r['ns_eval']:.2f} | {r['pruned']:.1%} | "
                  f"{r['rss']:.0f} | {r['sol']:.0f} | {sp} |")
     return "\n".join(L) + "\n"
 
