@@ -39,6 +39,7 @@ def _all_finite(a: np.ndarray) -> bool:
 
 
 def _any_nan(a: np.ndarray) -> bool:
+    """Some value NaN (then the least value is NaN)."""
     return a.size > 0 and bool(np.isnan(a.min()))
 
 

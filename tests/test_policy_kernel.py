@@ -11,6 +11,20 @@ from phev_cosim.dp.problem import MeshSpec
 from phev_cosim.dp.variants import INTERP, VARIANTS
 
 
+def _same(a, b) -> bool:
+    """Two choices equal field by field, floats by their bytes (the sign of zero, NaN)."""
+    return a.__dict__.keys() == b.__dict__.keys() and all(
+        np.float64(x).tobytes() == np.float64(y).tobytes() if isinstance(x, float) else x == y
+        for x, y in zip(a.__dict__.values(), b.__dict__.values()))
+
+
+def _compiled_and_arrays(prob, sol, monkeypatch):
+    compiled, arrays = InterpolatedPolicy(prob, sol), InterpolatedPolicy(prob, sol)
+    assert compiled._kernel is not None
+    monkeypatch.setitem(arrays.__dict__, "_kernel", None)       # the NumPy form, as where numba is absent
+    return compiled, arrays
+
+
 def _states(prob, sol, rng):
     """States a policy meets: a prediction's own, the same perturbed (off the mesh in SOC and
     engine speed, some outside the SOC limits), and the engine off at each."""
@@ -27,38 +41,60 @@ def _states(prob, sol, rng):
     ("interp+omega", "udds", (100, 400)),
     ("recommended", "wltc_3b", (1477, 1800)),     # the extra-high phase: states with no feasible input
 ])
-def test_compiled_choice_equals_arrays(params, name, cycle, window):
+def test_compiled_choice_equals_arrays(params, name, cycle, window, monkeypatch):
     """Every field of the choice (input, level, next SOC, costs) equal to the bit on every state
     of a prediction, perturbed and not, both of the level-set rule's branches met (some feasible
     input, none)."""
     variant = INTERP.with_switches(interpolation="soc+omega") if name == "interp+omega" else VARIANTS[name]
     prob = variant.problem(params, load_cycle(cycle).window(*window), MeshSpec(n_s=61))
     sol = solve(prob, store_all_c2g=True)
-    compiled, arrays = InterpolatedPolicy(prob, sol), InterpolatedPolicy(prob, sol)
-    assert compiled._kernel is not None
-    arrays.__dict__["_kernel"] = None              # the NumPy form, as where numba is absent
+    compiled, arrays = _compiled_and_arrays(prob, sol, monkeypatch)
     states = _states(prob, sol, np.random.default_rng(11))
     branches = set()
     for st in states:
         a, b = compiled.choose(*st, signals=False), arrays.choose(*st, signals=False)
-        assert a.__dict__ == b.__dict__, (st, a, b)
+        assert _same(a, b), (st, a, b)
         branches.add(a.feasible)
     assert len(states) > 2 * prob.n_steps
     assert branches == {True, False}
 
 
-def test_prediction_signals_equal_one_call_per_step(params, udds):
+def test_compiled_choice_reads_a_streamed_solution(params, udds, tmp_path, monkeypatch):
+    """A solution streamed to files (its J and L read-only maps of one window at a time) and one
+    saved to a file and loaded again give the compiled step the numbers of the NumPy form."""
+    from ddp import Solution
+    prob = VARIANTS["recommended"].problem(params, udds.window(100, 300), MeshSpec(n_s=61))
+    streamed = solve(prob, store_all_c2g=True, stream_to=tmp_path / "streamed")
+    loaded = Solution.load(solve(prob, store_all_c2g=True).save(tmp_path / "saved.npz"))
+    assert streamed.c2g.streamed and not loaded.c2g.streamed
+    for sol in (streamed, loaded):
+        compiled, arrays = _compiled_and_arrays(prob, sol, monkeypatch)
+        states = _states(prob, sol, np.random.default_rng(4))
+        assert all(_same(compiled.choose(*st, signals=False), arrays.choose(*st, signals=False)) for st in states)
+
+
+@pytest.mark.parametrize("name", ["recommended", "interp", "interp+omega"])
+def test_prediction_signals_equal_one_call_per_step(params, udds, name):
     """The prediction books each step's signals from one array call along its path: the same
-    numbers as the model evaluated at each step's chosen input alone."""
-    prob = VARIANTS["recommended"].problem(params, udds.window(0, 300), MeshSpec(n_s=61))
+    numbers as the model evaluated at each step's chosen input alone, at the engine speed the
+    choice was evaluated at (the node for ``interp``, the drifting speed with ``soc+omega``)."""
+    variant = INTERP.with_switches(interpolation="soc+omega") if name == "interp+omega" else VARIANTS[name]
+    prob = variant.problem(params, udds.window(0, 300), MeshSpec(n_s=61))
     sol = solve(prob, store_all_c2g=True)
     df, _ = predict(prob, sol, 0.6)
-    on = df["case"].isin(["ON2ON", "OFF2ON"]).to_numpy()
-    assert 20 < on.sum() < len(df)          # both engine states on the path
+    running = df["case"].isin(["ON2ON", "ON2OFF"]).to_numpy()
+    assert 20 < running.sum() < len(df)          # both engine states on the path
+    checked = 0
     for k, row in df.iterrows():
-        running = row["case"] in ("ON2ON", "ON2OFF")
-        one = prob.input_signals(int(k), float(row["omega_ce"]), running, int(row["input"]), SIGNALS)
+        if row["fallback"]:
+            continue                             # evaluated at another node: not this row's speed
+        w = float(row["omega_ce"])
+        if running[k] and prob.interpolation == "soc":
+            w = float(prob.outer_grid.values[max(1, int(prob.outer_grid.snap(w)))])
+        one = prob.input_signals(int(k), w, bool(running[k]), int(row["input"]), SIGNALS)
         assert all(np.array_equal(one[s], row[s], equal_nan=True) for s in SIGNALS), (k, one, row[list(SIGNALS)])
+        checked += 1
+    assert checked > 250
 
 
 def test_compiled_tie_rules_equal_best_choice():

@@ -49,11 +49,15 @@ for _fn in (pair._div, pair._max, pair.polyval, pair._axis, pair.lookup, pair.el
 _SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain)).encode()).hexdigest()
 
 
-def _make_driver(tag: str):
+def _make_fill(tag: str, parallel: bool):
+    """The table fill, compiled on numba's threads or on one. Both flags sit in its closure: numba's
+    disk cache keys a function by its code and closure, not by its compile options, so without
+    them the two compilations of this one loop would load each other's machine code."""
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
         """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
         in parallel (each writes its own slots)."""
         _ = tag                 # in the closure, so in numba's cache key
+        _p = parallel
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
@@ -81,9 +85,12 @@ def _make_driver(tag: str):
                     out_b[1, t, r, j] = res[6]
                     out_b[2, t, r, j] = res[7]
 
+    return numba.njit(cache=True, error_model="numpy", parallel=parallel)(fill)
+
+
+def _make_driver(tag: str):
     # a policy's one-row calls on one thread: waking the pool costs more than such a row
-    fill_rows = numba.njit(cache=True, error_model="numpy", parallel=True)(fill)
-    fill_row = numba.njit(cache=True, error_model="numpy")(fill)
+    fill_rows, fill_row = _make_fill(tag, True), _make_fill(tag, False)
 
     @numba.njit(cache=True, error_model="numpy")
     def one(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):

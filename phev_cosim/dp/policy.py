@@ -9,6 +9,7 @@ closed-loop replay (:mod:`phev_cosim.validation.replay`) follows the FMU's.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -96,7 +97,7 @@ class InterpolatedPolicy:
         return np.array([voc[0], rdis[0], rch[0], self._dtq, b.SOC_min, b.SOC_max])
 
     @cached_property
-    def _kernel(self):
+    def _kernel(self) -> Callable | None:
         """The compiled twin of :meth:`_choose_arrays` (:mod:`phev_cosim.dp.policy_kernels`), or
         None where numba is absent (the policy FMU) or the solution is not stored per step."""
         if not (isinstance(self.sol.c2g, StepStore) and isinstance(self.sol.level, StepStore)):
@@ -139,7 +140,8 @@ class InterpolatedPolicy:
                       soc_next=float(soc_next), omega_next=w_next, case=int(case[u]),
                       T_e=float(T_e[u]), P_batt=float(m["P_batt"][u]), fuel_g=float(m["fuel_g"][u]), signals=sig)
 
-    def _choose_arrays(self, k, m, drop, hard0, cost, keep, soc, nxt1, w1):
+    def _choose_arrays(self, k: int, m: dict[str, np.ndarray], drop: np.ndarray, hard0: np.ndarray, cost: np.ndarray,
+                       keep: np.ndarray, soc: float, nxt1: np.ndarray, w1: np.ndarray | None) -> tuple:
         """The choice over the row's inputs in arrays: ``(u, level, soc_next, g, hard)`` of it."""
         pr = self.problem
         aux = np.stack([m["P_batt"], drop], axis=-1)
@@ -158,7 +160,9 @@ class InterpolatedPolicy:
         u = best_choice(Lc, Jc, keep=keep)
         return u, Lc[u], x2n[u], g[u], hard[u]
 
-    def _choose_compiled(self, k, m, drop, hard0, cost, keep, soc, nxt1, w1):
+    def _choose_compiled(self, k: int, m: dict[str, np.ndarray], drop: np.ndarray, hard0: np.ndarray,
+                         cost: np.ndarray, keep: np.ndarray, soc: float, nxt1: np.ndarray,
+                         w1: np.ndarray | None) -> tuple:
         """:meth:`_choose_arrays` by its compiled twin (the same numbers)."""
         g = self.problem.inner_grid
         pack = np.concatenate(([soc], self._tab(soc)))

@@ -22,12 +22,13 @@ from .pack_kernels import _soc_next
 
 @numba.njit(inline="always")
 def _npmax(a, b):
-    """``np.maximum`` of two scalars (NaN propagates)."""
+    """``np.maximum`` of two scalars: NaN propagates, and of two equal values (0.0 and -0.0) the
+    second, as NumPy's."""
     if a != a:
         return a
     if b != b:
         return b
-    return a if a >= b else b
+    return a if a > b else b
 
 
 @numba.njit(inline="always")

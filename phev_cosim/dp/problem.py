@@ -430,10 +430,12 @@ class PHEVProblem:
         out, inv = self._mechanical_unique(ks)
         return {name: arr[inv] for name, arr in out.items()}
 
-    def mechanical_row(self, k: int, omega: float, on: bool, signals: tuple[str, ...] = ()) -> dict[str, np.ndarray]:
+    def mechanical_row(self, k: int, omega: float, on: bool, signals: tuple[str, ...] = (),
+                       keep: bool = True) -> dict[str, np.ndarray]:
         """The SOC-free step ``k`` from one state (engine ``on`` at ``omega``, else off), every
         input: arrays of shape ``(n_inputs,)``, as the rows of :meth:`mechanical_blocks`
-        (read-only: a prediction and its replays ask for the same rows, which are kept)."""
+        (read-only: a prediction and its replays ask for the same rows, which are kept unless
+        ``keep`` is False)."""
         key = (int(k), float(omega), bool(on), tuple(signals))
         hit = self._rows.get(key)
         if hit is not None:
@@ -446,6 +448,8 @@ class PHEVProblem:
         row = {name: arr[0, 0] for name, arr in out.items()}
         for arr in row.values():
             arr.flags.writeable = False
+        if not keep:
+            return row
         self._rows[key] = row
         if len(self._rows) > ROW_CACHE:
             self._rows.popitem(last=False)
@@ -512,7 +516,8 @@ class PHEVProblem:
         c0 = (k // STAGE_CHUNK) * STAGE_CHUNK
         if self._chunk is None or self._chunk[0] != c0:
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
-            # the stage fields of the distinct steps only; a step reads its row among them
+            # the stage fields of the distinct steps only; a step reads its row among them (steps
+            # alike share those arrays, which the solver only reads)
             tables, inv = self._mechanical_unique(ks)
             self._chunk = (c0, self._stage_fields(tables, self.input_case, self.input_valid), inv)
         c = self._chunk[1]
@@ -527,7 +532,9 @@ class PHEVProblem:
         """:meth:`stage` ``k`` at engine-speed node ``i1`` alone (arrays of one row, the same
         numbers): what a forward pass along the mesh reads, one row per step."""
         on = i1 > 0
-        m = self.mechanical_row(k, float(self.outer_grid.values[i1]) if on else 0.0, on)
+        # not kept: a forward pass on the mesh reads each row once, and the rows kept are the
+        # interpolating policy's, which a prediction and its replays share
+        m = self.mechanical_row(k, float(self.outer_grid.values[i1]) if on else 0.0, on, keep=False)
         m = {name: arr[None, :] for name, arr in m.items()}
         rows = slice(i1, i1 + 1)
         c = self._stage_fields(m, self.input_case[rows], self.input_valid[rows])

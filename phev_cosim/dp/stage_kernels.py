@@ -31,21 +31,27 @@ def rise_max(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
         out[i] = r + (1e-12 + 1e-9 * abs(r))
 
 
-def _snap_py(values, uniform, x0, dx, x, out):
-    """:meth:`ddp.Grid.snap` of the flat array ``x`` onto the sorted mesh ``values``."""
-    n = values.shape[0]
-    for i in numba.prange(x.shape[0]):
-        xi = x[i]
-        if n == 1:
-            out[i] = 0
-        elif uniform:
-            u = math.floor((xi - x0) / dx + 0.5)
-            out[i] = 0 if not (u > 0) else (n - 1 if u > n - 1 else int(u))
-        else:
-            out[i] = snap_sorted(values, xi)
+def _make_snap(parallel: bool):
+    """:meth:`ddp.Grid.snap` compiled on numba's threads or on one. The flag sits in the closure:
+    numba's disk cache keys a function by its code and closure, not by its compile options, so
+    the two compilations of one function would load each other's machine code."""
+    def snap(values, uniform, x0, dx, x, out):
+        """:meth:`ddp.Grid.snap` of the flat array ``x`` onto the sorted mesh ``values``."""
+        _ = parallel
+        n = values.shape[0]
+        for i in numba.prange(x.shape[0]):
+            xi = x[i]
+            if n == 1:
+                out[i] = 0
+            elif uniform:
+                u = math.floor((xi - x0) / dx + 0.5)
+                out[i] = 0 if not (u > 0) else (n - 1 if u > n - 1 else int(u))
+            else:
+                out[i] = snap_sorted(values, xi)
+    return numba.njit(parallel=parallel, cache=True, error_model="numpy")(snap)
 
 
 #: for a stage chunk's hundreds of thousands of speeds, on every thread
-snap_many = numba.njit(parallel=True, cache=True, error_model="numpy")(_snap_py)
+snap_many = _make_snap(True)
 #: for a policy's one row: starting the threads costs more than the loop (measured: 35 us a call)
-snap_row = numba.njit(cache=True, error_model="numpy")(_snap_py)
+snap_row = _make_snap(False)
