@@ -54,8 +54,8 @@ def _make_fill(tag: str, parallel: bool):
     disk cache keys a function by its code and closure, not by its compile options, so without
     them the two compilations of this one loop would load each other's machine code."""
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
-        """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
-        in parallel (each writes its own slots)."""
+        """Every evaluated pair of every row and step (the layout of mechanical_blocks); compiled
+        parallel, the rows on numba's threads (each writes its own slots)."""
         _ = tag                 # in the closure, so in numba's cache key
         _p = parallel
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)

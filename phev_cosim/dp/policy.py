@@ -123,7 +123,7 @@ class InterpolatedPolicy:
                 row = 1                          # any running node has the same input meanings
         case, T_e, valid = pr.input_case[row], pr.input_torque[row], pr.input_valid[row]
         m = pr.mechanical_row(k, omega, on)
-        drop = np.where(m["start"] & pr.options.forced_start_soc_drop, pr.d_soc, 0.0)
+        drop = pr.forced_drop(m["start"])
         nxt1, w1 = pr.outer_next(m["omega_ce_next"], case)
         keep = (case == ON2ON) if on else (case != OFF2ON)
         hard0 = ~(valid & m["hard_feasible"])

@@ -495,10 +495,14 @@ class PHEVProblem:
                 out[name][sel] = m.signals[name]
         return out
 
+    def forced_drop(self, start: np.ndarray) -> np.ndarray:
+        """The SOC drop a start books where the forced start drop is on (one mesh step), else 0."""
+        return np.where(start & self.options.forced_start_soc_drop, self.d_soc, 0.0)
+
     def _stage_fields(self, m: dict[str, np.ndarray], case: np.ndarray, valid: np.ndarray) -> dict:
         """A stage's fields from the SOC-free tables ``m`` (any leading shape ending in the
         engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
-        drop = np.where(m["start"] & self.options.forced_start_soc_drop, self.d_soc, 0.0)
+        drop = self.forced_drop(m["start"])
         lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
         aux = np.stack([m["P_batt"], drop], axis=-1)
         return {

@@ -11,9 +11,7 @@ import numba
 
 from ddp.engines.numba_helpers import snap_sorted
 
-from ..model.battery import pack_current
-
-_current = numba.njit(inline="always", cache=True)(pack_current)
+from .pack_kernels import _current
 
 
 @numba.njit(parallel=True, cache=True, error_model="numpy")
