@@ -220,6 +220,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 mj = min(mj, jmin[r + 1])
             LL[u] = max(level1[i1, u], ml)
             LJ[u] = cost[i1, u] + mj
+            if LL[u] == np.inf:
+                # no finite level reachable: L = inf, which changes no node (a tie with an
+                # infinite node keeps its lower input); phase 2, never visited
+                continue
             if LL[u] <= 0.0:
                 phase[u], key[u] = 0.0, LJ[u]
             else:
