@@ -121,6 +121,9 @@ class SeparableProblem(Protocol):
     # optional, where level_set is True: per inner node, a lower bound of the inner level ``g``
     # under every input (lets the numba kernel leave a node whose level is at it); checked by
     # check_problem.  def inner_level_floor(self) -> np.ndarray: (n2,)
+    # optional, where level_set is True: a lower limit ``lo`` of the inner state whose shortfall
+    # the inner level includes, ``g >= lo - x2_next`` for every pair (with a stage's rise2 it
+    # bounds a node's level from below); checked by check_problem.  def inner_level_low(self) -> float
 
 
 class ProblemError(ValueError):
@@ -204,6 +207,19 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                     u, i2 = (int(v[0]) for v in np.nonzero(under))
                     raise ProblemError(f"problem.inner_level_floor() at inner node {i2}: {f2[i2]!r}, but input {u} "
                                        f"at step {k}, node {i1} gives the level {g_np[u, i2]!r}")
+        low = getattr(problem, "inner_level_low", None) if level else None
+        if low is not None:
+            lo2 = low()
+            if not isinstance(lo2, (float, int, np.floating, np.integer)) or np.isnan(lo2):
+                raise ProblemError(f"problem.inner_level_low(): expected a number, got {lo2!r}")
+            for i1 in sorted({0, n1 // 2, n1 - 1}):
+                x_np, ok_np, g_np = problem.inner_numpy_level(st.aux[i1, :, None, :], x2[None, :], tab[None])
+                under = np.asarray(ok_np, bool) & (g_np < lo2 - x_np)
+                if under.any():
+                    u, i2 = (int(v[0]) for v in np.nonzero(under))
+                    raise ProblemError(f"problem.inner_level_low(): {lo2!r}, but input {u} at step {k}, node {i1}, "
+                                       f"inner node {i2} gives the level {g_np[u, i2]!r} at the next state "
+                                       f"{x_np[u, i2]!r}")
         if st.rise2 is not None:
             # the rise bound must hold on every inner node where the inner part is ok: every input
             # of the first, middle and last outer node

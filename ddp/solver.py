@@ -100,6 +100,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         # optional: per inner node, a lower bound of the inner level under every input
         floor2 = getattr(problem, "inner_level_floor", None)
         floor2 = None if floor2 is None else np.ascontiguousarray(floor2(), dtype=np.float64)
+        # optional: a lower limit of the inner state whose shortfall the inner level includes
+        low2 = getattr(problem, "inner_level_low", None)
+        low2 = None if low2 is None else float(low2())
         if level.shape != (n_states,):
             raise ValueError(f"terminal_level: expected shape {(n_states,)}, got {level.shape}")
         out_L = np.empty(n_states, np.float64)
@@ -134,7 +137,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             else:
                 from .engines.numba_engine import step_numba_level
                 evaluated += step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
-                                              out, out_L, pol_k, floor2)
+                                              out, out_L, pol_k, floor2, low2)
             level, out_L = out_L, level
         elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):

@@ -165,7 +165,7 @@ def step_numba(stage, inner_grid, inner_row, tab, c2g_next, penalty, out_c2g, ou
 
 
 def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J, out_L, out_pol,
-                     floor2=None) -> int:
+                     floor2=None, low2=None) -> int:
     """One level-set backward step over all states: write ``J``, ``L`` and the arg-min; return
     how many (state, input) pairs were evaluated."""
     kernel = make_level_kernel(inner_level)
@@ -176,7 +176,9 @@ def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J,
     local = stage.rise2 is not None and bool(inner_grid.uniform)
     rise = np.ascontiguousarray(stage.rise2, dtype=np.float64) if local else np.zeros((1, 1))
     floor2 = np.full(len(inner_grid), -np.inf) if floor2 is None else floor2
+    low2 = -np.inf if low2 is None else float(low2)
     kernel(stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), w1, g1, stage.aux, rise, local, floor2,
+           low2,
            inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
            inner_grid.x0, inner_grid.dx if inner_grid.dx else 1.0, _threads(), out_J, out_L, out_pol, evals)
     return int(evals.sum())

@@ -93,18 +93,19 @@ def _below_py(xh, x0, inv_dx, n2, J, pJ, row, mar):
     return cell_min(J[row + fl], J[row + fl + 1], u - fl, pJ[row + fl]) - mar
 
 
-def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, rm, om):
+def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om):
     """The level-set kernel's open flags of inner node ``i`` for input ``u``, branch-free: ``rm``,
     may its row bounds (level ``ll``, cost ``lj``; ``rowf``: ``ll <= 0``) still change it; ``om``,
-    and may the per-node bounds (an infeasible node's level floor ``floor2``, a feasible node's
-    local cost bound ``bnd``) too. Returns ``rm`` as 0 or 1."""
+    and may the per-node bounds (an infeasible node's level floor, the larger of ``floor2`` and
+    ``lvb - x2``; a feasible node's local cost bound ``bnd``) too. Returns ``rm`` as 0 or 1."""
     bli = bl[i]
     bji = bj[i]
     inf_ = bli > 0.0
     r_inf = inf_ & (ll <= bli)
     r_f = (~inf_) & rowf & (lj <= bji)
     rm[i] = r_inf | r_f
-    om[i] = (r_inf & ~((bli <= floor2[i]) & (u > arg[i]))) | (r_f & (bnd <= bji))
+    flo = max(floor2[i], lvb - x2vals[i])
+    om[i] = (r_inf & ~((bli < flo) | ((bli <= flo) & (u > arg[i])))) | (r_f & (bnd <= bji))
     return np.int64(r_inf | r_f)
 
 

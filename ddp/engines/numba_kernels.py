@@ -141,7 +141,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, floor2, x2vals, tab, J_next, L_next,
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, floor2, low2, x2vals, tab, J_next, L_next,
            uniform, x0, dx, nt, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
@@ -169,8 +169,11 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
     where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
 
     **A level floor** (``floor2``: per inner node, a lower bound of ``g`` under every input, -inf
-    where there is none). An infeasible node whose level has reached its floor can change only by
-    a tie with a lower input index, so an input above its arg-min skips it.
+    where there is none; ``low2``: a lower limit of the inner state whose shortfall ``low2 -
+    x2_next`` the inner level includes, -inf for none). With the rise bound, an input's level at
+    node ``x2`` is at least ``max(floor2, low2 - x2 - rise)``. An infeasible node whose level is
+    below that cannot change; at it, only by a tie with a lower input index, so an input above
+    its arg-min skips it.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -274,7 +277,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
             w1 = next1_w[i1, u]
             g1 = level1[i1, u]
             near = local and w1 == 0.0 and rowf
-            dh = rise[i1, u]
+            dh = rise[i1, u] if local else 0.0
+            lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
             mJ = marJ[r1]
             if near:
                 # the local bound at node i on a uniform mesh: at position i + sh (sh >= the true offset)
@@ -294,15 +298,15 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 ia = min(max(a0, -K), b0) if near else b0
                 ib = max(min(b0, n2 - 1 - K), ia) if near else b0
                 for i in range(np.uint64(a0), np.uint64(ia)):
-                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, rm, om)
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
                 if ib > ia:
                     off = np.uint64(row + K)
                     for i in range(np.uint64(ia), np.uint64(ib)):
                         q = off + i
                         bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
-                        nrow += _mask(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, rm, om)
+                        nrow += _mask(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
                 for i in range(np.uint64(ib), np.uint64(b0)):
-                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, rm, om)
+                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
             if nrow == 0:
                 break                         # the row-open sets only shrink: nothing can change
             for s in range(nseg):

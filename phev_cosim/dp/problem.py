@@ -302,6 +302,11 @@ class PHEVProblem:
         s = self.inner_grid.values
         return np.maximum(b.SOC_min - s, s - b.SOC_max)
 
+    def inner_level_low(self) -> float:
+        """The SOC's lower limit: the inner level ``g`` includes its shortfall ``SOC_min -
+        SOC_next`` (:func:`inner_numpy_level`)."""
+        return float(self.params.battery.SOC_min)
+
     def terminal_level(self) -> np.ndarray:
         """Level at the last sample (:mod:`ddp.interp`): the SOC-limit violation of each node."""
         b = self.params.battery
