@@ -1,7 +1,7 @@
 """The level-set kernel's per-node bounds: the pack's rise bound holds on every SOC node (brute
 force); a solve with the local cost bound and the level floor equals one without either and the
-NumPy engine bit for bit while evaluating fewer pairs; a rise bound or a floor that does not hold
-is refused by check_problem."""
+NumPy engine bit for bit while evaluating fewer pairs; a rise bound, a floor or a lower limit that
+does not hold is refused by check_problem."""
 from dataclasses import replace
 
 import numpy as np
@@ -40,6 +40,11 @@ def _without_floor(prob):
     return prob
 
 
+def _without_low(prob):
+    prob.inner_level_low = None
+    return prob
+
+
 def test_local_bound_is_exact_and_prunes(params, udds):
     """The recommended DDP on a window: with the local cost bound and the level floor, each or
     neither, the same policy, J and L of every step as the NumPy engine; each prunes pairs."""
@@ -48,14 +53,16 @@ def test_local_bound_is_exact_and_prunes(params, udds):
     without = solve(_without_bound(make()), store_all_c2g=True)
     no_floor = solve(_without_floor(make()), store_all_c2g=True)
     neither = solve(_without_floor(_without_bound(make())), store_all_c2g=True)
+    no_low = solve(_without_low(make()), store_all_c2g=True)
     numpy = solve(make(), engine="numpy", store_all_c2g=True)
-    for other in (without, no_floor, neither, numpy):
+    for other in (without, no_floor, neither, no_low, numpy):
         assert np.array_equal(with_bound.policy, other.policy)
         assert np.array_equal(with_bound.c2g, other.c2g) and np.array_equal(with_bound.level, other.level)
         assert np.array_equal(with_bound.c2g0, other.c2g0)
     ev = {k: s.meta["pairs_evaluated"] for k, s in (("both", with_bound), ("floor", without), ("local", no_floor),
                                                      ("neither", neither))}
     assert ev["both"] < ev["floor"] < ev["neither"] and ev["both"] < ev["local"] < ev["neither"], ev
+    assert no_low.meta["pairs_evaluated"] >= ev["both"], (no_low.meta["pairs_evaluated"], ev)
 
 
 def test_a_rise_bound_that_does_not_hold_is_refused(params, udds):
@@ -72,6 +79,19 @@ def test_a_level_floor_that_does_not_hold_is_refused(params, udds):
     prob.inner_level_floor = lambda: floor + 0.01                       # above what every input gives
     with pytest.raises(ProblemError, match="inner_level_floor"):
         check_problem(prob)
+
+
+def test_a_level_low_that_does_not_hold_is_refused(params, udds):
+    """The SOC's lower limit is what the level's shortfall term measures from; claiming a limit
+    0.05 higher makes ``g >= low - x_next`` fail wherever a pair lands just above the true limit."""
+    prob = RECOMMENDED.problem(params, udds.window(180, 200), MeshSpec(n_s=41, n_T=5))
+    low = prob.inner_level_low()
+    assert low == params.battery.SOC_min
+    prob.inner_level_low = lambda: low + 0.05
+    with pytest.raises(ProblemError, match="inner_level_low"):
+        check_problem(prob)
+    prob.inner_level_low = lambda: low
+    check_problem(prob)
 
 
 def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
