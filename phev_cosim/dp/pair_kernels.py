@@ -40,8 +40,9 @@ def _borrowed(typingctx, arr):
     return arr(arr), codegen
 
 
-for _fn in (pair._div, pair._max, pair.polyval, pair._axis, pair.lookup, pair.electric,
-            pair.booked_engine_speed, pair.fuel_rate, pair.pair_step_fuel, pair.pair_step):
+for _fn in (pair._div, pair._max, pair.polyval, pair._axis, pair.speed_axis, pair.lookup_at, pair.lookup,
+            pair.electric, pair.booked_engine_speed, pair.fuel_rate, pair.road_step, pair.pair_step_road,
+            pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy")(_fn)
 
 #: the pair model's source and the constants it takes from the array model: the compiled
@@ -61,6 +62,12 @@ def _make_fill(tag: str, parallel: bool):
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
+        # what every pair of a step shares, once per step
+        rd = np.empty((n_t, pair.N_ROAD))
+        for t in range(n_t):
+            road = pair.road_step(par, flags, tab, v[t], a[t], cos_g[t], sin_g[t])
+            for f in range(pair.N_ROAD):
+                rd[t, f] = road[f]
         for r in numba.prange(r0 + n_run):
             for j in range(2 if r < r0 else nu):
                 if r < r0:
@@ -74,8 +81,7 @@ def _make_fill(tag: str, parallel: bool):
                 w = pair.booked_engine_speed(par, flags, case, w0, wt)
                 fuel = pair.fuel_rate(par, flags, tab, case, w, T_e if case == pair.ON2ON else 0.0)
                 for t in range(n_t):
-                    res = pair.pair_step_fuel(par, flags, tab, case, w0, T_e, wt, v[t], a[t], cos_g[t], sin_g[t],
-                                              w, fuel)
+                    res = pair.pair_step_road(par, flags, tab, case, w0, T_e, wt, v[t], a[t], rd[t], w, fuel)
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
                     out_f[2, t, r, j] = res[2]

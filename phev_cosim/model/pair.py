@@ -172,10 +172,23 @@ def lookup(tab: np.ndarray, k: int, speed: float, torque: float, rule: int,
            outside: float) -> tuple[float, bool]:
     """``maps.lookup2d`` of map ``k`` (MG1, MG2, FUEL) for one query: ``(value, inside)``;
     ``rule`` 0 nearest, 1 matlab_star, 2 linear."""
+    i, wi, a = speed_axis(tab, k, speed, rule)
+    return lookup_at(tab, k, i, wi, a, torque, rule, outside)
+
+
+def speed_axis(tab: np.ndarray, k: int, speed: float, rule: int) -> tuple[int, float, bool]:
+    """Where ``speed`` falls on map ``k``'s speed axis (:func:`_axis`): what :func:`lookup_at`
+    takes, so that the look-ups of many torques at one speed search the axis once."""
     h = 2 + _MAP * k
-    so, ns, to, nt = int(tab[h]), int(tab[h + 1]), int(tab[h + 2]), int(tab[h + 3])
+    return _axis(tab, int(tab[h]), int(tab[h + 1]), speed, rule)
+
+
+def lookup_at(tab: np.ndarray, k: int, i: int, wi: float, a: bool, torque: float, rule: int,
+              outside: float) -> tuple[float, bool]:
+    """:func:`lookup` of map ``k`` at the speed-axis place ``(i, wi, a)`` of :func:`speed_axis`."""
+    h = 2 + _MAP * k
+    to, nt = int(tab[h + 2]), int(tab[h + 3])
     zo = to + nt
-    i, wi, a = _axis(tab, so, ns, speed, rule)
     j, wj, b = _axis(tab, to, nt, torque, rule)
     if rule == 2:
         r0, r1 = zo + i * nt + j, zo + (i + 1) * nt + j
@@ -237,13 +250,50 @@ def pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
 def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g, w, fuel):
     """:func:`pair_step` given the pair's booked engine speed ``w`` (:func:`booked_engine_speed`)
     and fuel rate ``fuel`` (:func:`fuel_rate`), which do not change from step to step."""
+    return pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a,
+                          road_step(par, flags, tab, v0, a, cos_g, sin_g), w, fuel)
+
+
+#: the fields of :func:`road_step`, in order
+(_RD_V, _RD_PDEM, _RD_WR2, _RD_WR2DOT, _RD_ROADP, _RD_TSTAR0, _RD_IP2R2, _RD_TOP, _RD_WR2NEXT, _RD_WR2_0,
+ _RD_AXI, _RD_AXW, _RD_AXIN, N_ROAD) = range(14)
+
+
+def road_step(par, flags, tab, v0, a, cos_g, sin_g):
+    """What every pair of a step shares (formulation §3-§4): the booked speed, the demanded power,
+    M/G2's speed and its rate, the road's terms of the shaft balances, M/G2's top torque, its speed
+    at the step's end and start, and where its speed falls on its efficiency map, as a tuple
+    indexed by ``_RD_...`` (the axis index and the inside flag as floats). Each is the
+    subexpression :func:`pair_step_road` would evaluate, so the results are bit for bit alike."""
+    dt, K = par[_DT], par[_K]
+    mid_v = flags[_F_MID_V] != 0
+    v = v0 + 0.5 * a * dt if mid_v else v0
+    # road load (formulation §3)
+    f_roll = par[_CROLL] * cos_g + par[_MG] * sin_g if v != 0 else 0.0
+    f_road = f_roll + par[_CCW] * v + par[_CAERO] * v * v
+    T_road = par[_RTIRE] * f_road
+    P_dem = (f_road + par[_M] * a) * v
+    omega_r2 = K * v / par[_RTIRE]
+    omega_r2_dot = K * a / par[_RTIRE]
+    top = par[_M2_PMAX] / omega_r2 if omega_r2 * par[_M2_TMAX] > par[_M2_PMAX] else par[_M2_TMAX]
+    i2, w2, in2 = speed_axis(tab, MG2, omega_r2, flags[_F_LOOKUP])
+    return (v, P_dem, omega_r2, omega_r2_dot, T_road * omega_r2 / K, par[_IP2] * omega_r2_dot + T_road / K,
+            par[_IP2] * omega_r2 * omega_r2_dot, top, omega_r2 + omega_r2_dot * (0.5 * dt if mid_v else dt),
+            K * v0 / par[_RTIRE], float(i2), w2, 1.0 if in2 else 0.0)
+
+
+def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel):
+    """:func:`pair_step_fuel` given the step's shared terms ``rd`` (:func:`road_step`, a tuple or
+    an array of its fields)."""
     dt, R, S, RpS, K = par[_DT], par[_R], par[_S], par[_RPS], par[_K]
     I_e, I_mg1, Ip2 = par[_IE], par[_IMG1], par[_IP2]
     rule = flags[_F_LOOKUP]
     mid_v, mid_w = flags[_F_MID_V] != 0, flags[_F_MID_W] != 0
     on = case == ON2ON
     steered = flags[_F_STEER] != 0 and on
-    v = v0 + 0.5 * a * dt if mid_v else v0
+    v, P_dem, omega_r2, omega_r2_dot = rd[_RD_V], rd[_RD_PDEM], rd[_RD_WR2], rd[_RD_WR2DOT]
+    road_p = rd[_RD_ROADP]                      # T_road * omega_r2 / K
+    i2, w2, in2 = int(rd[_RD_AXI]), rd[_RD_AXW], rd[_RD_AXIN] != 0.0
     # the engine speed a start, a stop and a steered step are set to (formulation §4)
     if case == OFF2ON:
         wdot_forced = par[_WREV] / dt
@@ -253,28 +303,21 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
         wdot_forced = (w_target - w0) / dt
     else:
         wdot_forced = 0.0
-    # road load (formulation §3)
-    f_roll = par[_CROLL] * cos_g + par[_MG] * sin_g if v != 0 else 0.0
-    f_road = f_roll + par[_CCW] * v + par[_CAERO] * v * v
-    T_road = par[_RTIRE] * f_road
-    P_dem = (f_road + par[_M] * a) * v
-    omega_r2 = K * v / par[_RTIRE]
-    omega_r2_dot = K * a / par[_RTIRE]
     # shaft dynamics (formulation §4; A.5-A.8)
     T_e = T_e if on else 0.0
     omega_s1 = (RpS * w - R * omega_r2) / S
     if case == OFF2OFF:
         omega_s1_dot = par[_NRS] * omega_r2_dot
         den = S * omega_s1 - R * omega_r2
-        num = (I_mg1 * omega_s1_dot * omega_s1 + Ip2 * omega_r2_dot * omega_r2 + T_road * omega_r2 / K - P_dem)
+        num = (I_mg1 * omega_s1_dot * omega_s1 + Ip2 * omega_r2_dot * omega_r2 + road_p - P_dem)
         F = 0.0 if omega_r2 == 0 else _div(num, den)
         omega_ce_dot = 0.0
         T_mg1 = I_mg1 * omega_s1_dot - F * S
     elif on and not steered:
         k1, rsi1, Ipf = par[_K1], par[_RSI1], par[_IPF]
         den = Ipf * omega_s1 + R * omega_r2
-        num = (T_e * w + k1 * T_e * omega_s1 - rsi1 * omega_s1 * omega_r2_dot + Ip2 * omega_r2 * omega_r2_dot
-               + T_road * omega_r2 / K - P_dem)
+        num = (T_e * w + k1 * T_e * omega_s1 - rsi1 * omega_s1 * omega_r2_dot + rd[_RD_IP2R2]
+               + road_p - P_dem)
         F = _div(num, den)
         T_mg1 = k1 * T_e - rsi1 * omega_r2_dot - Ipf * F
         omega_ce_dot = (T_e - F * RpS) / I_e
@@ -284,7 +327,7 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
         omega_s1_dot = (RpS * wdot_forced - R * omega_r2_dot) / S
         omega_ce_dot = wdot_forced
         T_mg1 = I_mg1 * omega_s1_dot - F * S
-    T_star = Ip2 * omega_r2_dot + T_road / K + (F * R if case == OFF2OFF else -F * R)
+    T_star = rd[_RD_TSTAR0] + (F * R if case == OFF2OFF else -F * R)
     # M/G2 saturation (formulation §4, §6 "Trace miss")
     T_mg2 = par[_M2_TMIN] if T_star < par[_M2_TMIN] else T_star
     if T_mg2 * omega_r2 < par[_M2_PMIN] and omega_r2 != 0:
@@ -292,7 +335,7 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
     if case == ON2OFF and flags[_F_SAT_STOP] == 0:
         T_mg2 = T_star
     trace = flags[_F_TRACE] != 0
-    top = par[_M2_PMAX] / omega_r2 if omega_r2 * par[_M2_TMAX] > par[_M2_PMAX] else par[_M2_TMAX]
+    top = rd[_RD_TOP]
     if trace and T_mg2 > top:
         T_mg2 = top
     diff = T_mg2 - T_star
@@ -301,7 +344,7 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
     P1 = T_mg1 * omega_s1
     eta1, _ = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
     P2 = T_mg2 * omega_r2
-    eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+    eta2, _ = lookup_at(tab, MG2, i2, w2, in2, T_mg2, rule, par[_EFF_OUT])
     PE1 = electric(P1, eta1)
     P_batt = PE1 + electric(P2, eta2)
     if trace:
@@ -310,14 +353,14 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
             lo, hi = 0.0, T_mg2
             for _ in range(BISECTIONS):
                 mid = 0.5 * (lo + hi)
-                eta_mid, _ = lookup(tab, MG2, omega_r2, mid, rule, par[_EFF_OUT])
+                eta_mid, _ = lookup_at(tab, MG2, i2, w2, in2, mid, rule, par[_EFF_OUT])
                 if PE1 + electric(mid * omega_r2, eta_mid) > par[_B_PMAX]:
                     hi = mid
                 else:
                     lo = mid
             T_mg2 = lo
             P2 = T_mg2 * omega_r2
-            eta2, _ = lookup(tab, MG2, omega_r2, T_mg2, rule, par[_EFF_OUT])
+            eta2, _ = lookup_at(tab, MG2, i2, w2, in2, T_mg2, rule, par[_EFF_OUT])
             P_batt = PE1 + electric(P2, eta2)
         short = T_star - T_mg2
         T_miss = K * (short if short > 0 else 0.0)
@@ -340,7 +383,7 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
         w_next = w_target if steered else w0 + omega_ce_dot * dt
     else:
         w_next = 0.0
-    omega_r2_next = omega_r2 + omega_r2_dot * (0.5 * dt if mid_v else dt)
+    omega_r2_next = rd[_RD_WR2NEXT]
     if mid_v or mid_w:
         omega_s1_next = (RpS * w_next - R * omega_r2_next) / S
     else:
@@ -354,7 +397,7 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
     v_batt = case != OFF2ON and (P_batt < par[_B_PMIN] or P_batt > par[_B_PMAX])
     if mid_w:       # the limits at both ends of a step booked at mid-step (formulation §7)
         v_engine_torque = v_engine_torque or (on and (T_e > polyval(tab, w0) or T_e > polyval(tab, w_next)))
-        omega_s1_0 = (RpS * w0 - R * (K * v0 / par[_RTIRE])) / S
+        omega_s1_0 = (RpS * w0 - R * rd[_RD_WR2_0]) / S
         v_engine_speed = (on or case == ON2OFF) and (w0 < par[_E_WMIN] or w0 > par[_E_WMAX])
         v_mg1_speed = v_mg1_speed or omega_s1_0 < par[_M1_SMIN] or omega_s1_0 > par[_M1_SMAX]
         for w1 in (omega_s1_0, omega_s1_next):
