@@ -79,11 +79,15 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
         seg_a = np.empty(n2 // 2 + 1, np.int64)
         seg_b = np.empty(n2 // 2 + 1, np.int64)
         seg_a[0], seg_b[0] = 0, n2
+        seg_a2 = np.empty(n2 // 2 + 1, np.int64)
+        seg_b2 = np.empty(n2 // 2 + 1, np.int64)
         nseg = 1
         for o in range(nu):
             u = order[o]
             bound = lb[u]
-            # keep the nodes whose best is >= bound (runs only shrink: best falls, bound rises)
+            # keep the nodes whose best is >= bound (runs only shrink: best falls, bound rises),
+            # into the spare buffers: a run can split in several, so writing in place would
+            # overwrite runs not yet read
             m = 0
             for s in range(nseg):
                 i = seg_a[s]
@@ -96,10 +100,12 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
                     j = i + 1
                     while j < b and best[j] >= bound:
                         j += 1
-                    seg_a[m] = i
-                    seg_b[m] = j
+                    seg_a2[m] = i
+                    seg_b2[m] = j
                     m += 1
                     i = j
+            seg_a, seg_a2 = seg_a2, seg_a
+            seg_b, seg_b2 = seg_b2, seg_b
             nseg = m
             if nseg == 0:
                 break                            # no node can improve on any later input
@@ -262,6 +268,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
         seg_a = np.empty(n2 // 2 + 1, np.int64)
         seg_b = np.empty(n2 // 2 + 1, np.int64)
         seg_a[0], seg_b[0] = 0, n2
+        seg_a2 = np.empty(n2 // 2 + 1, np.int64)
+        seg_b2 = np.empty(n2 // 2 + 1, np.int64)
         nseg = 1
         rm = np.zeros(n2, np.bool_)
         one = np.uint64(1)
@@ -349,6 +357,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
             if 4 * nrow < 3 * covered:
                 # the runs of row-open nodes, for the inputs after this one (their row-open sets
                 # are subsets of this input's)
+                # into the spare buffers: a run can split in several, so writing in place would
+                # overwrite runs not yet read
                 m = 0
                 for s in range(nseg):
                     a = np.uint64(seg_a[s])
@@ -357,10 +367,12 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                         a, b = _next_run(rm, a, b0)
                         if a == b0:
                             break
-                        seg_a[m] = a
-                        seg_b[m] = b
+                        seg_a2[m] = a
+                        seg_b2[m] = b
                         m += 1
                         a = b
+                seg_a, seg_a2 = seg_a2, seg_a
+                seg_b, seg_b2 = seg_b2, seg_b
                 nseg = m
                 covered = nrow
         for i2 in range(n2):
