@@ -234,7 +234,10 @@ def test_ctrl_c_exits_130_with_one_line(tmp_path, delay):
     p = subprocess.Popen([sys.executable, "-m", "phev_cosim", "validate", "--cycle", "udds", "--soc-points", "221,241",
                           "--variant", "thesis", "--no-progress", "--cache-dir", str(cache), "--out",
                           str(tmp_path / "out")], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True, start_new_session=True)
+                         text=True, start_new_session=True,
+                         # a terminal's default: a shell that runs its background jobs without job
+                         # control starts them with SIGINT ignored, which a child inherits
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     while p.poll() is None and not list(cache.glob("PhevPowertrain_*.fmu")):   # the FMU first, then the solves
         time.sleep(0.01)
     time.sleep(delay)
