@@ -105,19 +105,22 @@ def cases_for(points, variants=BENCH_VARIANTS, engines=("numba", "numpy"), numpy
 
 
 def run_bench(params: Params, cycle: DriveCycle, cases: list[Case], reps: int = 1,
-              progress: bool = True) -> tuple[pd.DataFrame, float]:
-    """All cases, ``reps`` times in alternating order, each in a fresh process; plus the floor."""
+              progress: bool = True, at_once: int = 1) -> tuple[pd.DataFrame, float]:
+    """All cases, ``reps`` times in alternating order, each in a fresh process; plus the floor.
+    ``at_once`` > 1 runs that many cases side by side (a smoke test: their times then share the
+    cores and are not to be read)."""
     floor = floor_ns_per_element()
     jobs = [(r, c) for r in range(reps) for c in (cases if r % 2 == 0 else cases[::-1])]
     rows = []
-    it = jobs
-    if progress:
-        from tqdm.auto import tqdm
-        it = tqdm(jobs, desc="bench", unit="solve")
     ctx = get_context("spawn")
-    for r, c in it:
-        with ProcessPoolExecutor(1, mp_context=ctx) as ex:
-            rows.append({"rep": r, **ex.submit(_solve_case, (params, cycle, c)).result()})
+    with ProcessPoolExecutor(max(1, at_once), mp_context=ctx, max_tasks_per_child=1) as ex:
+        futs = [ex.submit(_solve_case, (params, cycle, c)) for _, c in jobs]
+        it = zip(jobs, futs)
+        if progress:
+            from tqdm.auto import tqdm
+            it = tqdm(it, total=len(jobs), desc="bench", unit="solve")
+        for (r, _), f in it:
+            rows.append({"rep": r, **f.result()})
     df = pd.DataFrame(rows)
     df["ns_per_pair"] = df["kernel_s"] / df["pairs"] * 1e9
     df["ns_per_evaluated_pair"] = df["kernel_s"] / df["pairs_evaluated"].clip(lower=1) * 1e9
