@@ -196,30 +196,28 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
                     raise ProblemError(f"inner_numpy_level and inner_numba_level disagree at step {k}, "
                                        f"node {i1}, input {u}")
         floor = getattr(problem, "inner_level_floor", None) if level else None
+        low = getattr(problem, "inner_level_low", None) if level else None
+        f2 = lo2 = None
         if floor is not None:
             f2 = np.asarray(floor())
             if f2.shape != (n2,) or np.isnan(f2).any():
                 raise ProblemError(f"problem.inner_level_floor(): expected {n2} non-NaN values, got shape {f2.shape}")
-            for i1 in sorted({0, n1 // 2, n1 - 1}):
-                _, ok_np, g_np = problem.inner_numpy_level(st.aux[i1, :, None, :], x2[None, :], tab[None])
-                under = np.asarray(ok_np, bool) & (g_np < f2[None, :])
-                if under.any():
-                    u, i2 = (int(v[0]) for v in np.nonzero(under))
-                    raise ProblemError(f"problem.inner_level_floor() at inner node {i2}: {f2[i2]!r}, but input {u} "
-                                       f"at step {k}, node {i1} gives the level {g_np[u, i2]!r}")
-        low = getattr(problem, "inner_level_low", None) if level else None
         if low is not None:
             lo2 = low()
             if not isinstance(lo2, (float, int, np.floating, np.integer)) or np.isnan(lo2):
                 raise ProblemError(f"problem.inner_level_low(): expected a number, got {lo2!r}")
-            for i1 in sorted({0, n1 // 2, n1 - 1}):
-                x_np, ok_np, g_np = problem.inner_numpy_level(st.aux[i1, :, None, :], x2[None, :], tab[None])
-                under = np.asarray(ok_np, bool) & (g_np < lo2 - x_np)
-                if under.any():
-                    u, i2 = (int(v[0]) for v in np.nonzero(under))
-                    raise ProblemError(f"problem.inner_level_low(): {lo2!r}, but input {u} at step {k}, node {i1}, "
-                                       f"inner node {i2} gives the level {g_np[u, i2]!r} at the next state "
-                                       f"{x_np[u, i2]!r}")
+        for i1 in sorted({0, n1 // 2, n1 - 1}) if f2 is not None or lo2 is not None else ():
+            x_np, ok_np, g_np = problem.inner_numpy_level(st.aux[i1, :, None, :], x2[None, :], tab[None])
+            ok_np = np.asarray(ok_np, bool)
+            if f2 is not None and (under := ok_np & (g_np < f2[None, :])).any():
+                u, i2 = (int(v[0]) for v in np.nonzero(under))
+                raise ProblemError(f"problem.inner_level_floor() at inner node {i2}: {f2[i2]!r}, but input {u} "
+                                   f"at step {k}, node {i1} gives the level {g_np[u, i2]!r}")
+            if lo2 is not None and (under := ok_np & (g_np < lo2 - x_np)).any():
+                u, i2 = (int(v[0]) for v in np.nonzero(under))
+                raise ProblemError(f"problem.inner_level_low(): {lo2!r}, but input {u} at step {k}, node {i1}, "
+                                   f"inner node {i2} gives the level {g_np[u, i2]!r} at the next state "
+                                   f"{x_np[u, i2]!r}")
         if st.rise2 is not None:
             # the rise bound must hold on every inner node where the inner part is ok: every input
             # of the first, middle and last outer node

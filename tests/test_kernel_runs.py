@@ -67,17 +67,11 @@ class RoughLevel(Rough):
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_split_runs_keep_the_runs_after_them(seed):
-    fast = solve(Rough(seed), store_all_c2g=True)
-    full = solve(Rough(seed), engine="numpy", store_all_c2g=True)
+@pytest.mark.parametrize("problem", [Rough, RoughLevel])
+def test_split_runs_keep_the_runs_after_them(problem, seed):
+    fast = solve(problem(seed), store_all_c2g=True)
+    full = solve(problem(seed), engine="numpy", store_all_c2g=True)
     assert np.array_equal(fast.policy, full.policy)
     assert np.array_equal(np.asarray(fast.c2g), np.asarray(full.c2g))
-
-
-@pytest.mark.parametrize("seed", range(6))
-def test_split_runs_keep_the_runs_after_them_level_set(seed):
-    fast = solve(RoughLevel(seed), store_all_c2g=True)
-    full = solve(RoughLevel(seed), engine="numpy", store_all_c2g=True)
-    assert np.array_equal(fast.policy, full.policy)
-    assert np.array_equal(np.asarray(fast.c2g), np.asarray(full.c2g))
-    assert np.array_equal(np.asarray(fast.level), np.asarray(full.level))
+    if problem.level_set:
+        assert np.array_equal(np.asarray(fast.level), np.asarray(full.level))
