@@ -1,16 +1,19 @@
-"""Every scalar/array twin of the physics on random states: the FMU's scalar path (Python floats,
-one case) against the DDP's array path (NumPy arrays, a case per element), and the DDP's pack
-update in NumPy against its numba kernel. Equal to the last bit, everything (an efficiency enters
-as one division or one product, the same IEEE operation in Python and in NumPy)."""
+"""Every scalar/array twin of the physics on random states: the scalar path of the array model
+and the FMU's float-only ``instant`` (Python floats, one case) against the DDP's array path
+(NumPy arrays, a case per element), and the DDP's pack update in NumPy against its numba kernel.
+Equal to the last bit, everything (an efficiency enters as one division or one product, the same
+IEEE operation in Python and in NumPy)."""
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from phev_cosim.dp.pack_kernels import pack_level, pack_row
 from phev_cosim.dp.problem import inner_numpy, inner_numpy_level, pack_tables
 from phev_cosim.model.battery import battery_state
+from phev_cosim.model.instant import instant, instant_model
 from phev_cosim.model.maps import lookup2d
 from phev_cosim.model.params import load_params
 from phev_cosim.model.powertrain import ModelOptions, evaluate, road_load, shaft_dynamics
@@ -70,6 +73,36 @@ def test_evaluate_scalar_equals_array(states, which):
         for k, x in one.items():
             y = np.broadcast_to(arr[k], case.shape)[i]
             assert _same(x, y), (k, s, opts)
+
+
+FMU_OPTIONS = [ModelOptions.fmu(steer=s, trace_miss=m) for s in (False, True) for m in (False, True)]
+GRADE = st.one_of(st.just(0.0), st.floats(-0.3, 0.3, **finite))
+
+
+@SETTINGS
+@given(st.lists(STATE, min_size=1, max_size=8), st.sampled_from(range(len(FMU_OPTIONS))), GRADE,
+       st.floats(0.2, 5.0, **finite), st.booleans())
+def test_instant_equals_evaluate(states, which, grade, scale, standstill):
+    """The FMU's float-only model (``instant``) against the array model on the same states, both
+    as one-state calls and as one call on arrays: every key, to the last bit, for every switch
+    set the FMU has, on a graded road and with a transition that is not 1 s long."""
+    opts = FMU_OPTIONS[which]
+    im = instant_model(P, opts)
+    if standstill:
+        states = [(s[0], s[1], s[2], 0.0, *s[4:]) for s in states]     # v == 0: the road-load switch
+    case, w, T, v, a, soc, wdot = _arrays(states)
+    arr = evaluate(P, case, w, T, v, a, soc, opts, wdot, scale, grade=np.full(len(states), grade))
+    for i, s in enumerate(states):
+        fast = instant(im, s[0], s[1], s[2], s[3], s[4], s[5], s[6], scale, grade)
+        one = evaluate(P, s[0], s[1], s[2], s[3], s[4], s[5], opts, s[6], scale, grade=grade)
+        assert set(fast) == set(one)
+        for k, x in fast.items():
+            assert _same(x, one[k]) and _same(x, np.broadcast_to(arr[k], case.shape)[i]), (k, s, opts)
+
+
+def test_instant_refuses_other_lookups():
+    with pytest.raises(ValueError, match="linear"):
+        instant_model(P, ModelOptions(lookup="nearest"))
 
 
 def test_the_pack_limited_drive_binds_in_the_twin_test():

@@ -1,6 +1,7 @@
 """The powertrain in continuous time, as the FMU runs it (formulation §9).
 
-A thin integrator over :func:`phev_cosim.model.powertrain.evaluate`: Heun's method (explicit
+A thin integrator over :func:`phev_cosim.model.powertrain.evaluate` (through its float-only
+twin :func:`phev_cosim.model.instant.instant` for the FMU's linear look-ups): Heun's method (explicit
 trapezoid, second order) or explicit Euler at a fixed internal step ``h`` (``docs/fmu.md`` shows
 the convergence of both), the engine's four modes, violation timers (each constraint is checked
 at the start of every internal step). Inside a communication step the speed is
@@ -14,6 +15,7 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
+from ..model.instant import instant, instant_model
 from ..model.params import Params
 from ..model.powertrain import CONSTRAINTS, OFF2OFF, OFF2ON, ON2OFF, ON2ON, VIOLATION_KEYS, ModelOptions, evaluate
 
@@ -147,6 +149,18 @@ class PowertrainSimulator:
         self.outputs: dict[str, float] = {}
 
     @property
+    def options(self) -> ModelOptions:
+        """The model switches (the formulation the FMU integrates)."""
+        return self._options
+
+    @options.setter
+    def options(self, options: ModelOptions) -> None:
+        self._options = options
+        # the FMU's linear look-ups have the float-only twin of the model; other rules (studies
+        # of the DDP's look-ups in continuous time) run through the array model
+        self._instant = instant_model(self.params, options) if options.lookup == "linear" else None
+
+    @property
     def trace_miss(self) -> bool:
         """M/G2 saturates at its drive limits and the shortfall is a trace miss (the options')."""
         return self.options.trace_miss
@@ -230,9 +244,11 @@ class PowertrainSimulator:
             wdot, scale = -s.omega_stop0 / self.t_stop, 1.0 / self.t_stop
         elif s.mode == MODE_ON and self.options.steer:
             wdot = self._wdot_cmd
-        out = evaluate(self.params, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
-                       self.options, wdot, scale, grade=self._grade)
-        return out
+        if self._instant is not None:
+            return instant(self._instant, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
+                           wdot, scale, self._grade)
+        return evaluate(self.params, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
+                        self.options, wdot, scale, grade=self._grade)
 
     def _signals(self, v: float, a: float, T_cmd: float) -> dict:
         r = self._rates(v, a, T_cmd)

@@ -86,10 +86,15 @@ def lookup2d(m: Map2D, speed: np.ndarray, torque: np.ndarray, rule: Lookup,
 
 
 def _bracket_scalar(axis: tuple, x: float) -> tuple[int, float, bool]:
-    n = len(axis)
-    inside = axis[0] <= x <= axis[-1]
-    xc = min(max(x, axis[0]), axis[-1])
-    i = min(max(bisect_right(axis, xc) - 1, 0), n - 2)
+    # :func:`_bracket` for one number not NaN, by comparisons (no min/max calls: a hot path)
+    a0, an = axis[0], axis[-1]
+    inside = a0 <= x <= an
+    xc = a0 if x < a0 else (an if x > an else x)
+    i = bisect_right(axis, xc) - 1
+    if i < 0:
+        i = 0
+    elif i > len(axis) - 2:
+        i = len(axis) - 2
     return i, (xc - axis[i]) / (axis[i + 1] - axis[i]), inside
 
 
