@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import math
 
 import numba
 import numpy as np
@@ -68,8 +69,23 @@ def _make_fill(tag: str, parallel: bool):
             road = pair.road_step(par, flags, tab, v[t], a[t], cos_g[t], sin_g[t])
             for f in range(pair.N_ROAD):
                 rd[t, f] = road[f]
+        steer = flags[pair._F_STEER] != 0
+        rule = flags[pair._F_LOOKUP]
+        R, S, RpS = par[pair._R], par[pair._S], par[pair._RPS]
         for r in numba.prange(r0 + n_run):
-            for j in range(2 if r < r0 else nu):
+            nj = 2 if r < r0 else nu
+            # what does not depend on the step, per input: once for all steps (the maximum-torque
+            # polynomial at the steered target only for a steered step, whose end it is)
+            cs = np.empty(nj, np.int64)
+            w0s, tes, wts, ws, fs = np.empty(nj), np.empty(nj), np.empty(nj), np.empty(nj), np.empty(nj)
+            pws, pw0s, pwts = np.empty(nj), np.empty(nj), np.empty(nj)
+            # the row's distinct booked engine speeds (bit for bit, the sign of a zero too): M/G1's
+            # speed, so its place on the map's speed axis, is one per step for all inputs booked
+            # at the same speed
+            slot = np.empty(nj, np.int64)
+            sw = np.empty(nj)
+            ns = 0
+            for j in range(nj):
                 if r < r0:
                     case, w0, T_e, wt = (pair.OFF2OFF if j == 0 else pair.OFF2ON), 0.0, 0.0, 0.0
                 else:
@@ -77,11 +93,30 @@ def _make_fill(tag: str, parallel: bool):
                     case = pair.ON2OFF if j == 0 else pair.ON2ON
                     T_e = 0.0 if j == 0 else torque[j]
                     wt = 0.0 if j == 0 else w_target[r - r0, j - 1]
-                # what does not depend on the step: once for all steps
                 w = pair.booked_engine_speed(par, flags, case, w0, wt)
-                fuel = pair.fuel_rate(par, flags, tab, case, w, T_e if case == pair.ON2ON else 0.0)
-                for t in range(n_t):
-                    res = pair.pair_step_road(par, flags, tab, case, w0, T_e, wt, v[t], a[t], rd[t], w, fuel)
+                cs[j], w0s[j], tes[j], wts[j], ws[j] = case, w0, T_e, wt, w
+                fs[j] = pair.fuel_rate(par, flags, tab, case, w, T_e if case == pair.ON2ON else 0.0)
+                pws[j], pw0s[j] = pair.polyval(tab, w), pair.polyval(tab, w0)
+                pwts[j] = pair.polyval(tab, wt) if case == pair.ON2ON and steer else np.nan
+                k = 0
+                while k < ns and not (sw[k] == w and math.copysign(1.0, sw[k]) == math.copysign(1.0, w)):
+                    k += 1
+                if k == ns:
+                    sw[ns] = w
+                    ns += 1
+                slot[j] = k
+            si = np.empty(ns, np.int64)
+            swi = np.empty(ns)
+            sin1 = np.empty(ns, np.bool_)
+            for t in range(n_t):
+                wr2 = rd[t, pair._RD_WR2]
+                for k in range(ns):
+                    # M/G1's speed as pair_step_road computes it, the same expression
+                    si[k], swi[k], sin1[k] = pair.speed_axis(tab, pair.MG1, (RpS * sw[k] - R * wr2) / S, rule)
+                for j in range(nj):
+                    k = slot[j]
+                    res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd[t], ws[j],
+                                              fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
                     out_f[2, t, r, j] = res[2]

@@ -251,7 +251,8 @@ def pair_step_fuel(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g
     """:func:`pair_step` given the pair's booked engine speed ``w`` (:func:`booked_engine_speed`)
     and fuel rate ``fuel`` (:func:`fuel_rate`), which do not change from step to step."""
     return pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a,
-                          road_step(par, flags, tab, v0, a, cos_g, sin_g), w, fuel)
+                          road_step(par, flags, tab, v0, a, cos_g, sin_g), w, fuel, math.nan, math.nan, math.nan,
+                          -1, 0.0, False)
 
 
 #: the fields of :func:`road_step`, in order
@@ -282,9 +283,13 @@ def road_step(par, flags, tab, v0, a, cos_g, sin_g):
             K * v0 / par[_RTIRE], float(i2), w2, 1.0 if in2 else 0.0)
 
 
-def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel):
+def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel, pw, pw0, pwt, i1, wi1, in1):
     """:func:`pair_step_fuel` given the step's shared terms ``rd`` (:func:`road_step`, a tuple or
-    an array of its fields)."""
+    an array of its fields), and the engine's maximum-torque polynomial (:func:`polyval`) at the
+    pair's booked speed ``pw``, its start speed ``pw0`` and a steered step's target ``pwt``, which
+    do not change from step to step (NaN: computed here); ``(i1, wi1, in1)``, where M/G1's speed
+    falls on its map's speed axis (:func:`speed_axis`; ``i1 < 0``: searched here), which all pairs
+    of a step with the same booked engine speed share."""
     dt, R, S, RpS, K = par[_DT], par[_R], par[_S], par[_RPS], par[_K]
     I_e, I_mg1, Ip2 = par[_IE], par[_IMG1], par[_IP2]
     rule = flags[_F_LOOKUP]
@@ -342,7 +347,9 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel)
     T_miss = K * (-diff if diff < 0 else 0.0)
     # electric powers (thesis 2.2, 2.6; formulation §5)
     P1 = T_mg1 * omega_s1
-    eta1, _ = lookup(tab, MG1, omega_s1, T_mg1, rule, par[_EFF_OUT])
+    if i1 < 0:
+        i1, wi1, in1 = speed_axis(tab, MG1, omega_s1, rule)
+    eta1, _ = lookup_at(tab, MG1, i1, wi1, in1, T_mg1, rule, par[_EFF_OUT])
     P2 = T_mg2 * omega_r2
     eta2, _ = lookup_at(tab, MG2, i2, w2, in2, T_mg2, rule, par[_EFF_OUT])
     PE1 = electric(P1, eta1)
@@ -371,7 +378,9 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel)
     v_mg1_speed = omega_s1 < par[_M1_SMIN] or omega_s1 > par[_M1_SMAX]
     v_mg2 = (T_mg2 < par[_M2_TMIN] or T_mg2 > par[_M2_TMAX]
              or P2 < par[_M2_PMIN_TOL] or P2 > par[_M2_PMAX_TOL])
-    v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > polyval(tab, w))
+    if pw != pw:
+        pw = polyval(tab, w)
+    v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > pw)
     v_engine_speed = (on or case == ON2OFF) and (w < par[_E_WMIN] or w > par[_E_WMAX])
     fin = math.isfinite
     v_nonfinite = not (fin(F) and fin(T_mg1) and fin(T_mg2) and fin(omega_ce_dot) and fin(omega_s1_dot)
@@ -396,7 +405,11 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel)
         P_batt = 2.0 / dt * ke
     v_batt = case != OFF2ON and (P_batt < par[_B_PMIN] or P_batt > par[_B_PMAX])
     if mid_w:       # the limits at both ends of a step booked at mid-step (formulation §7)
-        v_engine_torque = v_engine_torque or (on and (T_e > polyval(tab, w0) or T_e > polyval(tab, w_next)))
+        if pw0 != pw0:
+            pw0 = polyval(tab, w0)
+        if not (steered and pwt == pwt):
+            pwt = polyval(tab, w_next)           # a steered step's end is its target
+        v_engine_torque = v_engine_torque or (on and (T_e > pw0 or T_e > pwt))
         omega_s1_0 = (RpS * w0 - R * rd[_RD_WR2_0]) / S
         v_engine_speed = (on or case == ON2OFF) and (w0 < par[_E_WMIN] or w0 > par[_E_WMAX])
         v_mg1_speed = v_mg1_speed or omega_s1_0 < par[_M1_SMIN] or omega_s1_0 > par[_M1_SMAX]
