@@ -75,7 +75,16 @@ def test_evaluate_scalar_equals_array(states, which):
             assert _same(x, y), (k, s, opts)
 
 
-FMU_OPTIONS = [ModelOptions.fmu(steer=s, trace_miss=m) for s in (False, True) for m in (False, True)]
+#: the FMU's switch sets, and linear look-ups without M/G2 saturation in a stop (the simulator
+#: takes the float-only model for any options with linear look-ups)
+FMU_OPTIONS = ([ModelOptions.fmu(steer=s, trace_miss=m) for s in (False, True) for m in (False, True)]
+               + [ModelOptions(lookup="linear"), ModelOptions(lookup="linear", trace_miss=True)])
+
+
+def _bits(x) -> object:
+    """A value as its bits (a float's sign of zero counts; every NaN alike), for bit-for-bit checks."""
+    x = float(x)
+    return "nan" if x != x else np.float64(x).view(np.int64)
 GRADE = st.one_of(st.just(0.0), st.floats(-0.3, 0.3, **finite))
 
 
@@ -95,9 +104,9 @@ def test_instant_equals_evaluate(states, which, grade, scale, standstill):
     for i, s in enumerate(states):
         fast = instant(im, s[0], s[1], s[2], s[3], s[4], s[5], s[6], scale, grade)
         one = evaluate(P, s[0], s[1], s[2], s[3], s[4], s[5], opts, s[6], scale, grade=grade)
-        assert set(fast) == set(one)
+        assert list(fast) == list(one)          # the same keys in the same order (a saved state's bytes)
         for k, x in fast.items():
-            assert _same(x, one[k]) and _same(x, np.broadcast_to(arr[k], case.shape)[i]), (k, s, opts)
+            assert _bits(x) == _bits(one[k]) == _bits(np.broadcast_to(arr[k], case.shape)[i]), (k, s, opts)
 
 
 def test_instant_refuses_other_lookups():
@@ -115,6 +124,8 @@ def test_the_pack_limited_drive_binds_in_the_twin_test():
     assert one["T_mg2"] < one["T_mg2_star"] and one["T_miss"] > 0            # it bound
     assert one["T_mg2"] == arr["T_mg2"][0] and _same(one["P_batt"], arr["P_batt"][0])
     assert one["P_batt"] <= P.battery.P_max < one["P_batt"] + 50.0          # within the limit, at it
+    fast = instant(instant_model(P, opts), 0, 0.0, 0.0, 20.0, 2.5, 0.6)     # the FMU's twin, the same
+    assert all(_bits(fast[k]) == _bits(one[k]) for k in one) and list(fast) == list(one)
 
 
 @SETTINGS

@@ -149,6 +149,17 @@ class PowertrainSimulator:
         self.outputs: dict[str, float] = {}
 
     @property
+    def params(self) -> Params:
+        """The vehicle."""
+        return self._params
+
+    @params.setter
+    def params(self, params: Params) -> None:
+        self._params = params
+        if hasattr(self, "_options"):
+            self.options = self._options       # the float-only model reads the vehicle's constants
+
+    @property
     def options(self) -> ModelOptions:
         """The model switches (the formulation the FMU integrates)."""
         return self._options
@@ -158,7 +169,7 @@ class PowertrainSimulator:
         self._options = options
         # the FMU's linear look-ups have the float-only twin of the model; other rules (studies
         # of the DDP's look-ups in continuous time) run through the array model
-        self._instant = instant_model(self.params, options) if options.lookup == "linear" else None
+        self._instant = instant_model(self._params, options) if options.lookup == "linear" else None
 
     @property
     def trace_miss(self) -> bool:
@@ -215,7 +226,7 @@ class PowertrainSimulator:
                 raise StateError(f"simulator state keys {sorted(set(st) ^ names)} missing or unknown")
             flags = {c: st["violated_now"][c] for c in CONSTRAINTS}
             times = {c: _number(st["violation_time"][c], c) for c in CONSTRAINTS}
-            plain = {k: _number(v, k) for k, v in st.items() if k not in ("violation_time", "violated_now", "feasible")}
+            plain = {k: float(_number(v, k)) for k, v in st.items() if k not in ("violation_time", "violated_now", "feasible")}
             if plain["mode"] not in (MODE_OFF, MODE_STARTING, MODE_ON, MODE_STOPPING):
                 raise StateError(f"engine mode {plain['mode']!r} unknown")
             outputs = {str(k): v if isinstance(v, bool) else _number(v, k) for k, v in dict(d["outputs"]).items()}
@@ -245,6 +256,7 @@ class PowertrainSimulator:
         elif s.mode == MODE_ON and self.options.steer:
             wdot = self._wdot_cmd
         if self._instant is not None:
+            # every argument is a Python float: do_step, reset and load_dict make them so
             return instant(self._instant, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
                            wdot, scale, self._grade)
         return evaluate(self.params, case, s.omega_ce, T_cmd if case == ON2ON else 0.0, v, a, s.soc,
@@ -290,6 +302,8 @@ class PowertrainSimulator:
         if v < 0 or v + a * dt < -1e-9:
             raise StepError(f"vehicle speed {v:g} m/s (end of step {v + a * dt:g} m/s) at t = {self.state.t:g} s: "
                             f"expected >= 0")
+        # floats from here on (an int would pass through the float-only model as an int)
+        dt, v, a, T_cmd, omega_cmd = float(dt), float(v), float(a), float(T_cmd), float(omega_cmd)
         self._grade = float(grade)
         s = self.state
         t_c = s.t

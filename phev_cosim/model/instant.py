@@ -5,7 +5,7 @@ linear look-ups, written straight through on floats: the same equations, each in
 of operations, so that the two agree to the last bit (``tests/test_twins.py`` checks every key
 on random states, every case and every switch the FMU has). The array model stays the source of
 the equations; this twin exists because the generic scalar-or-array helpers of that model cost
-most of an evaluation when it is called 27,000 times per drive cycle from plain Python.
+most of an evaluation, which the FMU makes about 29,000 times per UDDS (Heun at 0.1 s).
 
 The constants are read once per vehicle and switch set into an :class:`InstantModel` by
 :func:`instant_model`, each the expression the array model evaluates, so both round alike.
@@ -43,8 +43,8 @@ class InstantModel:
     k1: float             # (R + S) / S I_mg1 / I_e
     rsi1: float           # R / S I_mg1
     nrs: float            # -(R / S)
-    m1: tuple             # T_min, T_max, P_min, P_max, speed_min, speed_max
-    m2: tuple             # T_min, T_max, P_min - tol, P_max + tol, P_min, P_max
+    m1: tuple[float, ...]  # T_min, T_max, P_min, P_max, speed_min, speed_max
+    m2: tuple[float, ...]  # T_min, T_max, P_min - tol, P_max + tol, P_min, P_max
     b_pmin: float
     b_pmax: float
     soc_min: float
@@ -56,7 +56,7 @@ class InstantModel:
     fuel_start: float
     fuel_stop: float
     fuel_idle: float
-    poly: tuple
+    poly: tuple[float, ...]
     mg1_map: Map2D
     mg2_map: Map2D
     fuel_map: Map2D
@@ -96,10 +96,12 @@ def instant_model(p: Params, opts: ModelOptions) -> InstantModel:
 
 
 def _div(a: float, b: float) -> float:
-    """``a / b`` with IEEE results, as the array model's division of floats."""
+    """``a / b`` with IEEE results (inf, NaN) instead of ZeroDivisionError, as the array model's."""
     if b != 0:
         return a / b
-    return math.copysign(_INF, a) * math.copysign(1.0, b) if a != 0 else _NAN
+    if a != a or a == 0:
+        return _NAN
+    return math.copysign(_INF, a) * math.copysign(1.0, b)
 
 
 def _electric(P: float, eta: float) -> float:
@@ -108,7 +110,8 @@ def _electric(P: float, eta: float) -> float:
 
 
 def instant(im: InstantModel, case: int, omega_ce: float, T_e: float, v: float, v_dot: float, soc: float,
-            omega_ce_dot_forced: float = 0.0, transition_scale: float = 1.0, grade: float = 0.0) -> dict:
+            omega_ce_dot_forced: float = 0.0, transition_scale: float = 1.0,
+            grade: float = 0.0) -> dict[str, float | bool]:
     """Every signal and rate at one instant: :func:`powertrain.evaluate` (with the pack) for one
     state, its keys and values alike. ``case`` OFF2OFF..ON2ON; floats elsewhere."""
     R, S, RpS, K, I_mg1 = im.R, im.S, im.RpS, im.K, im.I_mg1
@@ -236,9 +239,8 @@ def instant(im: InstantModel, case: int, omega_ce: float, T_e: float, v: float, 
         "viol_engine_speed": (on or case == ON2OFF) and (omega_ce < im.e_wmin or omega_ce > im.e_wmax),
         "viol_soc": soc < im.soc_min or soc > im.soc_max,
         "viol_pack_power": not disc >= 0,
+        "viol_fold": on and (fold_den <= 0 or abs(omega_ce_dot) > im.fold_rate_limit),
         "viol_nonfinite": not (fin(F) and fin(T_mg1) and fin(T_mg2) and fin(omega_ce_dot) and fin(omega_s1_dot)
                                and fin(P_batt) and fin(fuel)),
-        "viol_fold": on and (fold_den <= 0 or abs(omega_ce_dot) > im.fold_rate_limit),
         "viol_map_range": not (in1 and in2 and fuel_inside),
     }
-

@@ -86,7 +86,7 @@ def lookup2d(m: Map2D, speed: np.ndarray, torque: np.ndarray, rule: Lookup,
 
 
 def _bracket_scalar(axis: tuple, x: float) -> tuple[int, float, bool]:
-    # :func:`_bracket` for one number not NaN, by comparisons (no min/max calls: a hot path)
+    """:func:`_bracket` for one number, not NaN: by comparisons, as the FMU calls it per look-up."""
     a0, an = axis[0], axis[-1]
     inside = a0 <= x <= an
     xc = a0 if x < a0 else (an if x > an else x)

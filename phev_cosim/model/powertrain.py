@@ -5,7 +5,8 @@ Two callers use it with different switches (:class:`ModelOptions`):
 - the DDP: :func:`ddp_mechanical_step` (everything that does not depend on SOC, one step of
   ``dt`` on a whole mesh of engine speeds and inputs) and :func:`ddp_soc_step` (the pack);
 - the FMU: :func:`evaluate` gives the same equations as rates at one instant, which the FMU
-  integrates at a small step ``h`` (:func:`integrate_step`).
+  integrates at a small step ``h`` (through its float-only twin :func:`phev_cosim.model.instant.instant`,
+  equal to the last bit; ``tests/test_twins.py``).
 
 The DDP's stage tables come from :mod:`phev_cosim.model.pair`, this model's scalar twin for one
 pair, compiled by numba where it is present; ``tests/test_pair.py`` holds the two equal to the bit.
@@ -111,11 +112,12 @@ class ModelOptions:
         return replace(cls(lookup="linear", mg2_saturation_in_stop=True), **kw)
 
 
-# One instant (the FMU) runs on Python floats: 0-d arrays cost ~1 us an operation, which made
-# the FMU 30x slower. These helpers keep one formula for arrays and scalars alike.
+# One instant on Python floats (the twin tests, studies of one state; the FMU itself runs the
+# float-only twin in model/instant.py): 0-d arrays cost ~1 us an operation. These helpers keep
+# one formula for arrays and scalars alike.
 
 def _scalar(x) -> bool:
-    """One value (not an array)? Cheaper than ``np.ndim`` on this hot path."""
+    """One value (not an array)? Cheaper than ``np.ndim``."""
     return not isinstance(x, np.ndarray) or x.ndim == 0
 
 
@@ -139,7 +141,9 @@ def _div(a, b):
     if isinstance(b, float) and _scalar(a):
         if b != 0:
             return a / b
-        return math.copysign(math.inf, a) * math.copysign(1.0, b) if a != 0 else math.nan
+        if a != a or a == 0:
+            return math.nan
+        return math.copysign(math.inf, a) * math.copysign(1.0, b)
     return a / b
 
 
@@ -201,13 +205,13 @@ def sun_speed(p: Params, omega_ce, omega_r2):
 
 def _sel(case, a, b, c, d):
     """Pick ``a``..``d`` by case (OFF2OFF, OFF2ON, ON2OFF, ON2ON)."""
-    if _scalar(case):          # one instant (the FMU): no array machinery
+    if _scalar(case):          # one instant: no array machinery
         return (a, b, c, d)[int(case)]
     return np.select([case == OFF2OFF, case == OFF2ON, case == ON2OFF], [a, b, c], d)
 
 
 def _where(cond, a, b):
-    """``np.where`` that stays a cheap scalar for scalar conditions (the FMU's hot path)."""
+    """``np.where`` that stays a cheap scalar for scalar conditions."""
     if _scalar(cond):
         return a if cond else b
     return np.where(cond, a, b)
