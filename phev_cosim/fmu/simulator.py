@@ -128,7 +128,6 @@ class PowertrainSimulator:
                  options: ModelOptions | None = None, log: Callable[[str], None] | None = None,
                  integrator: str = DEFAULT_INTEGRATOR, speed_control: str | None = None,
                  trace_miss: bool | None = None):
-        self.params = params
         self.h, self.t_start, self.t_stop = h, start_duration, stop_duration
         self.integrator = integrator
         if options is None:
@@ -141,7 +140,8 @@ class PowertrainSimulator:
                                  f"contradict options (steer={options.steer}, trace_miss={options.trace_miss}); "
                                  f"give one of the two")
             speed_control = implied
-        self.speed_control, self.options = speed_control, options
+        self.speed_control = speed_control
+        self._set_model(params, options)
         self._wdot_cmd = 0.0
         self._grade = 0.0                # the road's angle over the current communication step (rad)
         self.log = log or (lambda msg: None)
@@ -155,9 +155,7 @@ class PowertrainSimulator:
 
     @params.setter
     def params(self, params: Params) -> None:
-        self._params = params
-        if hasattr(self, "_options"):
-            self.options = self._options       # the float-only model reads the vehicle's constants
+        self._set_model(params, self._options)
 
     @property
     def options(self) -> ModelOptions:
@@ -166,10 +164,13 @@ class PowertrainSimulator:
 
     @options.setter
     def options(self, options: ModelOptions) -> None:
-        self._options = options
-        # the FMU's linear look-ups have the float-only twin of the model; other rules (studies
-        # of the DDP's look-ups in continuous time) run through the array model
-        self._instant = instant_model(self._params, options) if options.lookup == "linear" else None
+        self._set_model(self._params, options)
+
+    def _set_model(self, params: Params, options: ModelOptions) -> None:
+        self._params, self._options = params, options
+        # the float-only twin of the model, for the FMU's linear look-ups, is built from both;
+        # other rules (studies of the DDP's look-ups in continuous time) run through the array model
+        self._instant = instant_model(params, options) if options.lookup == "linear" else None
 
     @property
     def trace_miss(self) -> bool:

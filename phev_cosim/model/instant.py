@@ -185,10 +185,7 @@ def instant(im: InstantModel, case: int, omega_ce: float, T_e: float, v: float, 
                     hi = mid
                 else:
                     lo = mid
-            T_mg2 = lo
-            P1 = T_mg1 * omega_s1
-            eta1, in1 = _linear_scalar(im.mg1_map, omega_s1, T_mg1)
-            PE1 = _electric(P1, eta1)
+            T_mg2 = lo                           # M/G1's power is unchanged
             P2 = T_mg2 * omega_r2
             eta2, in2 = _linear_scalar(im.mg2_map, omega_r2, T_mg2)
             PE2 = _electric(P2, eta2)
