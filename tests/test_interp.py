@@ -9,7 +9,6 @@ from ddp import Grid, solve
 from ddp.engines.numba_helpers import below as _below
 from ddp.engines.numba_helpers import cell_min as _cell_min
 from ddp.engines.numba_helpers import lin as _lin
-from ddp.engines.numba_helpers import next_run_words as _next_run_words
 from ddp.engines.numba_helpers import weights as _weights
 from ddp.engines.numba_helpers import weights_uniform as _weights_uniform
 from ddp.interp import inner_weights, lin, lin_scalar
@@ -59,49 +58,6 @@ def test_uniform_weights_equal_the_general_rule_exactly():
     x = np.concatenate([rng.uniform(0.0, 1.1, 3000), values, values + 1e-12, values - 3e-12, [np.nan, -np.inf, np.inf]])
     for xi in x:
         assert _weights_uniform(xi, g.x0, g.dx, values.size) == _weights(g.values, xi, True, g.x0, g.dx)
-
-
-def _runs_by_hand(flags, a, end):
-    """Every run of set flags in [a, end), by Python's own scan."""
-    runs, i = [], a
-    while i < end:
-        if flags[i]:
-            j = i
-            while j < end and flags[j]:
-                j += 1
-            runs.append((i, j))
-            i = j
-        else:
-            i += 1
-    return runs
-
-
-def test_run_search_over_words_finds_every_run():
-    """The level-set kernel's run search, which steps over closed flags 32 and 8 at a time through
-    the flags seen as words: the same runs as a plain scan, for sparse, dense and blocky flags,
-    from unaligned starts to unaligned ends (and with a zero-length range)."""
-    rng = np.random.default_rng(11)
-    for n in (1, 7, 8, 31, 32, 33, 221, 621):
-        size = ((n + 31) // 32) * 32
-        for p in (0.0, 0.02, 0.3, 0.9, 1.0, "blocks"):
-            flags = np.zeros(size, np.bool_)
-            if p == "blocks":
-                for start in rng.integers(0, n, 6):
-                    flags[start:min(n, start + rng.integers(1, 70))] = True
-            else:
-                flags[:n] = rng.random(n) < p
-            words = flags.view(np.uint64)
-            for _ in range(8):
-                a0 = int(rng.integers(0, n + 1))
-                end = int(rng.integers(a0, n + 1))
-                got, a = [], np.uint64(a0)
-                while a < end:
-                    a, b = _next_run_words(flags, words, a, np.uint64(end))
-                    if a == end:
-                        break
-                    got.append((int(a), int(b)))
-                    a = b
-                assert got == _runs_by_hand(flags, a0, end), (n, p, a0, end)
 
 
 def test_cell_and_row_bounds_hold_against_a_dense_sampling():

@@ -132,46 +132,6 @@ def _next_run_py(flags, a, end):
     return a, b
 
 
-def _next_run_words_py(flags, words, a, end):
-    """:func:`_next_run_py` that steps over closed flags 32 and 8 at a time: ``words`` is
-    ``flags`` (booleans, one byte each, padded with False to a multiple of 32) viewed as uint64,
-    so that a zero word is eight closed flags. The same runs; the level-set kernel's flags are
-    mostly closed (three quarters of the nodes a mask pass visits), and scanning them byte by byte
-    was 13% of its time."""
-    one = np.uint64(1)
-    seven = np.uint64(7)
-    eight = np.uint64(8)
-    three = np.uint64(3)
-    m31 = np.uint64(31)
-    n32 = np.uint64(32)
-    ones = np.uint64(0x0101010101010101)
-    while a < end:
-        if (a & seven) == 0 and a + eight <= end:
-            k = a >> three
-            if ((a & m31) == 0 and a + n32 <= end
-                    and (words[k] | words[k + one] | words[k + np.uint64(2)] | words[k + np.uint64(3)]) == 0):
-                a += n32
-            elif words[k] == 0:
-                a += eight
-            elif flags[a]:
-                break
-            else:
-                a += one
-        elif flags[a]:
-            break
-        else:
-            a += one
-    b = a
-    while b < end:
-        if (b & seven) == 0 and b + eight <= end and words[b >> three] == ones:
-            b += eight
-        elif flags[b]:
-            b += one
-        else:
-            break
-    return a, b
-
-
 def _deal_py(n, nt):
     """``0..n-1`` dealt round-robin to ``nt`` threads: thread r's contiguous block of a prange over
     the result holds r, r + nt, r + 2 nt, ... (balances rows of very different cost)."""
@@ -194,4 +154,3 @@ below = numba.njit(inline="always", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
 weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
 next_run = numba.njit(inline="always", cache=True)(_next_run_py)
-next_run_words = numba.njit(inline="always", cache=True)(_next_run_words_py)

@@ -19,7 +19,6 @@ from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
 from .numba_helpers import mask as _mask
 from .numba_helpers import next_run as _next_run
-from .numba_helpers import next_run_words as _next_run_words
 from .numba_helpers import snap_sorted as _snap_sorted
 from .numba_helpers import weights as _weights
 from .numba_helpers import weights_uniform as _weights_uniform
@@ -29,7 +28,7 @@ inner_row = None
 inner_level = None
 
 __all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_blend", "_cell_min", "_deal", "_lin", "_mask",
-           "_next_run", "_next_run_words", "_snap_sorted", "_weights", "_weights_uniform"]
+           "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -215,9 +214,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
         i1 = deal[jd]
         base = i1 * n2
         evals = 0                                # (state, input) pairs evaluated, for benchmarks
-        # padded to whole 32-byte blocks, and seen as words too: the run search skips closed blocks
-        om = np.zeros(((n2 + 31) // 32) * 32, np.bool_)
-        omw = om.view(np.uint64)
+        om = np.zeros(n2, np.bool_)
         LL = np.full(nu, np.inf)
         LJ = np.full(nu, np.inf)
         key = np.full(nu, np.inf)
@@ -325,7 +322,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 ub0 = np.uint64(seg_b[s])
                 a = ua0
                 while a < ub0:
-                    a, b = _next_run_words(om, omw, a, ub0)
+                    a, b = _next_run(om, a, ub0)
                     if a == ub0:
                         break
                     inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
