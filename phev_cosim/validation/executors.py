@@ -47,9 +47,47 @@ def _worker_init(threads: int) -> None:
     numba.set_num_threads(threads)
 
 
+class _GroupFeed:
+    """Which task a local worker takes next, when tasks come in groups (in the default run: one
+    per DDP variant, each of which compiles its own numba kernel on a new machine).
+
+    Each group keeps its given order (largest first). At the start the workers take the first
+    task of different groups, so no two of them compile the same kernel at once; a worker then
+    stays with its group, and once that is done it takes the smallest task of the group with the
+    most left. With every kernel compiled this balances as well as one largest-first list.
+    """
+
+    def __init__(self, tasks: list, group: Callable):
+        self.queues: dict = {}
+        for t in tasks:
+            self.queues.setdefault(group(t), []).append(t)
+        self.group = group
+
+    def first(self, workers: int) -> list:
+        out, keys = [], list(self.queues)
+        while len(out) < workers and any(self.queues.values()):
+            for k in keys:
+                if self.queues[k] and len(out) < workers:
+                    out.append(self.queues[k].pop(0))
+        return out
+
+    def after(self, done) -> object | None:
+        own = self.queues.get(self.group(done))
+        if own:
+            return own.pop(0)
+        rest = [q for q in self.queues.values() if q]
+        return max(rest, key=len).pop() if rest else None
+
+
 def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: int = 2,
-              scheduler: str | None = None) -> Iterator[tuple[object, object, BaseException | None]]:
-    """Run ``fn(task)`` for every task; yield ``(task, result, error)`` in completion order."""
+              scheduler: str | None = None, group: Callable | None = None,
+              ) -> Iterator[tuple[object, object, BaseException | None]]:
+    """Run ``fn(task)`` for every task; yield ``(task, result, error)`` in completion order.
+
+    ``group(task)``, for the local pool: tasks of one group share a costly first step (a kernel
+    to compile); the workers start on different groups (:class:`_GroupFeed`). Without it, and
+    with Dask, the tasks are started in the order given.
+    """
     tasks = list(tasks)
     if executor not in EXECUTORS:
         raise ValueError(f"executor: expected one of {EXECUTORS}, got {executor!r}")
@@ -74,16 +112,22 @@ def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: i
         held = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
         blocked = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         try:
-            try:
-                futs = {ex.submit(fn, t): t for t in tasks}
+            feed = _GroupFeed(tasks, group) if group is not None else None
+            try:               # every worker is started by these first submissions
+                futs = {ex.submit(fn, t): t for t in (feed.first(workers) if feed else tasks)}
             finally:
                 signal.pthread_sigmask(signal.SIG_SETMASK, blocked)
                 signal.signal(signal.SIGINT, held)
             if caught:
                 raise KeyboardInterrupt
-            for f in as_completed(futs):
+            while futs:
+                f = next(as_completed(futs))
+                t = futs.pop(f)
+                nxt = feed.after(t) if feed else None
+                if nxt is not None:
+                    futs[ex.submit(fn, nxt)] = nxt
                 err = f.exception()
-                yield futs[f], (None if err else f.result()), err
+                yield t, (None if err else f.result()), err
         except BaseException:                # Ctrl-C or a closed generator: stop now, not after every task
             # killed, not terminated, and reaped before this process lets go of their pipes: a
             # worker still reading its start-up data would otherwise print a traceback

@@ -297,7 +297,10 @@ def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, schedu
     if progress:
         from tqdm.auto import tqdm
         bar = tqdm(total=len(tasks), desc="validate (solve and replay)", unit="mesh")
-    for (_, v, n, *_), res, err in run_tasks(_mesh_task, tasks, executor, cfg.workers, scheduler):
+    # one group per variant: on a new machine each compiles its own kernel, at the start, on
+    # its own worker (measured: docs/validation.md, "Time of the default run")
+    for (_, v, n, *_), res, err in run_tasks(_mesh_task, tasks, executor, cfg.workers, scheduler,
+                                             group=lambda t: t[1].name):
         if err is not None:
             raise RuntimeError(f"validation of {v.name} at {n} SOC points failed: {err}") from err
         results.append(res)
