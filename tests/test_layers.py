@@ -97,6 +97,30 @@ def test_a_users_dask_cluster_is_not_set_up(monkeypatch, tmp_path):
     assert res == [4, 9] and not mark.exists()
 
 
+def test_grouped_tasks_start_on_different_groups_then_help_the_busiest():
+    """The order worked out by hand: the first task of each group first, then each worker stays
+    with its group, and a worker whose group is done takes the smallest task of the group with
+    the most left, and then works in that group."""
+    from phev_cosim.validation.executors import _GroupFeed
+    tasks = [("a", 9), ("a", 7), ("a", 5), ("a", 3), ("a", 1), ("b", 8), ("b", 6)]
+    feed = _GroupFeed(tasks, lambda t: t[0])
+    assert feed.first(2) == [("a", 9), ("b", 8)]
+    assert feed.after(("b", 8)) == ("b", 6)
+    assert feed.after(("b", 6)) == ("a", 1)         # b is done: a's smallest
+    assert feed.after(("a", 9)) == ("a", 7)
+    assert feed.after(("a", 1)) == ("a", 5)         # the helper now works in a, largest first
+    assert feed.after(("a", 7)) == ("a", 3)
+    assert feed.after(("a", 5)) is None
+
+
+def test_grouped_local_run_runs_every_task_once():
+    from phev_cosim.validation.executors import run_tasks
+    tasks = [1, 2, 3, 4, 5, 6, 7]
+    out = [(t, r, e) for t, r, e in run_tasks(_square, tasks, "local", 2, group=lambda t: t % 2)]
+    assert sorted(t for t, _, _ in out) == tasks
+    assert all(e is None and r == t * t for t, r, e in out)
+
+
 def _tree_modules(doc: str) -> list[Path]:
     """The files of the layout block of docs/architecture.md, each with the folder it is listed
     under (the name column: what comes before the description, folders end in ``/``)."""

@@ -53,8 +53,9 @@ class _GroupFeed:
 
     Each group keeps its given order (largest first). At the start the workers take the first
     task of different groups, so no two of them compile the same kernel at once; a worker then
-    stays with its group, and once that is done it takes the smallest task of the group with the
-    most left. With every kernel compiled this balances as well as one largest-first list.
+    stays with its group; once that is done it takes the smallest task of the group with the
+    most left, and then works in that group (largest first). With every kernel compiled this
+    balanced as well as one largest-first list (docs/validation.md, "Time of the default run").
     """
 
     def __init__(self, tasks: list, group: Callable):
