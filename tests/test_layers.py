@@ -1,10 +1,12 @@
 """The layers: imports run one way and every module docs/architecture.md names exists, the
 library never chooses a matplotlib backend, and a user's own Dask cluster is used, not set up."""
 import ast
+import os
 import re
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import pytest
@@ -119,6 +121,24 @@ def test_grouped_local_run_runs_every_task_once():
     out = [(t, r, e) for t, r, e in run_tasks(_square, tasks, "local", 2, group=lambda t: t % 2)]
     assert sorted(t for t, _, _ in out) == tasks
     assert all(e is None and r == t * t for t, r, e in out)
+
+
+def _square_or_die(x):
+    if x == 3:
+        os._exit(7)          # a worker killed under its task (as by the OOM killer)
+    time.sleep(0.2)
+    return x * x
+
+
+def test_grouped_local_run_reports_every_task_when_a_worker_dies():
+    """A dead worker breaks the pool: every task is still reported once, the ones that could
+    not run with an error, none with a wrong result."""
+    from phev_cosim.validation.executors import run_tasks
+    tasks = [1, 2, 3, 4, 5, 6, 7, 8]
+    out = list(run_tasks(_square_or_die, tasks, "local", 2, group=lambda t: t % 2))
+    assert sorted(t for t, _, _ in out) == tasks
+    assert any(t == 3 and e is not None for t, _, e in out)
+    assert all((e is None and r == t * t) or (e is not None and r is None) for t, r, e in out)
 
 
 def _tree_modules(doc: str) -> list[Path]:

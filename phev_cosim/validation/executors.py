@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import BrokenExecutor, ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 
 EXECUTORS = ("local", "dask")
@@ -72,6 +72,12 @@ class _GroupFeed:
                     out.append(self.queues[k].pop(0))
         return out
 
+    def rest(self) -> list:
+        """Every task not yet handed out (and no more to hand out)."""
+        out = [t for q in self.queues.values() for t in q]
+        self.queues = {}
+        return out
+
     def after(self, done) -> object | None:
         own = self.queues.get(self.group(done))
         if own:
@@ -121,14 +127,22 @@ def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: i
                 signal.signal(signal.SIGINT, held)
             if caught:
                 raise KeyboardInterrupt
+            broken: BaseException | None = None
             while futs:
                 f = next(as_completed(futs))
                 t = futs.pop(f)
-                nxt = feed.after(t) if feed else None
+                nxt = feed.after(t) if feed and broken is None else None
                 if nxt is not None:
-                    futs[ex.submit(fn, nxt)] = nxt
+                    try:
+                        futs[ex.submit(fn, nxt)] = nxt
+                    except BrokenExecutor as e:      # a worker died: the tasks not started fail with it
+                        broken = e
+                        yield nxt, None, e
                 err = f.exception()
                 yield t, (None if err else f.result()), err
+            if broken is not None:
+                for t in feed.rest():
+                    yield t, None, broken
         except BaseException:                # Ctrl-C or a closed generator: stop now, not after every task
             # killed, not terminated, and reaped before this process lets go of their pipes: a
             # worker still reading its start-up data would otherwise print a traceback
