@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import BrokenExecutor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, ProcessPoolExecutor, wait
 from multiprocessing import get_context
 
 EXECUTORS = ("local", "dask")
@@ -65,11 +65,11 @@ class _GroupFeed:
         self.group = group
 
     def first(self, workers: int) -> list:
-        out, keys = [], list(self.queues)
+        out: list = []
         while len(out) < workers and any(self.queues.values()):
-            for k in keys:
-                if self.queues[k] and len(out) < workers:
-                    out.append(self.queues[k].pop(0))
+            for q in self.queues.values():
+                if q and len(out) < workers:
+                    out.append(q.pop(0))
         return out
 
     def rest(self) -> list:
@@ -129,17 +129,17 @@ def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: i
                 raise KeyboardInterrupt
             broken: BaseException | None = None
             while futs:
-                f = next(as_completed(futs))
-                t = futs.pop(f)
-                nxt = feed.after(t) if feed and broken is None else None
-                if nxt is not None:
-                    try:
-                        futs[ex.submit(fn, nxt)] = nxt
-                    except BrokenExecutor as e:      # a worker died: the tasks not started fail with it
-                        broken = e
-                        yield nxt, None, e
-                err = f.exception()
-                yield t, (None if err else f.result()), err
+                for f in wait(futs, return_when=FIRST_COMPLETED).done:
+                    t = futs.pop(f)
+                    nxt = feed.after(t) if feed and broken is None else None
+                    if nxt is not None:
+                        try:
+                            futs[ex.submit(fn, nxt)] = nxt
+                        except BrokenExecutor as e:      # a worker died: the tasks not started fail with it
+                            broken = e
+                            yield nxt, None, e
+                    err = f.exception()
+                    yield t, (None if err else f.result()), err
             if broken is not None:
                 for t in feed.rest():
                     yield t, None, broken
