@@ -416,6 +416,43 @@ def test_read_only_home_caches_kernels_in_one_reused_folder(tmp_path):
     assert sorted(f.name for f in tmp.iterdir()) == [folder.name]     # no per-process folder left
 
 
+CHILD_COMPILE = textwrap.dedent('''
+    import sys
+    import numpy as np
+    from ddp import solve
+    from ddp.engines import numba_engine
+    from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
+    if sys.argv[1] == "broken":
+        numba_engine._CHILD = "raise SystemExit('the child was told to fail')"
+    prob = PHEVProblem(load_params(), load_cycle("udds").window(0, 30), MeshSpec(n_s=31, n_T=10))
+    fast, ref = solve(prob, engine="numba"), solve(prob, engine="numpy")
+    kernel = numba_engine.make_kernel(prob.inner_numba)
+    print(sum(kernel.stats.cache_hits.values()), sum(kernel.stats.cache_misses.values()),
+          np.array_equal(fast.policy, ref.policy) and np.array_equal(fast.c2g0, ref.c2g0))
+''')
+
+
+@pytest.mark.parametrize("child", ["works", "broken"])
+def test_a_kernel_not_on_disk_is_compiled_by_a_child_process(tmp_path, child):
+    """A kernel whose machine code is not on disk yet is compiled by a child process, which saves
+    it, and the solving process loads it from disk (a cache hit, no compile of its own). If the
+    child fails, a note names the kernel and the child's error, and the process compiles it
+    itself (a cache miss); the solution equals the NumPy engine's either way."""
+    script = tmp_path / "s.py"
+    script.write_text(CHILD_COMPILE)
+    env = dict(os.environ, DDP_KERNEL_DIR=str(tmp_path / "kernels"), NUMBA_NUM_THREADS="1")
+    p = subprocess.run([sys.executable, str(script), child], capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr
+    notes = [ln for ln in p.stderr.splitlines() if ln.startswith("note:")]
+    if child == "works":
+        assert p.stdout.split() == ["1", "0", "True"] and notes == [], p.stderr
+    else:
+        assert p.stdout.split() == ["0", "1", "True"], p.stderr
+        assert notes == ["note: compiling the kernel nearest_kernel in a child process failed (the child was told "
+                         "to fail); compiling it here"], p.stderr
+    assert any(f.suffix == ".nbi" for f in (tmp_path / "kernels").rglob("*"))     # on disk for the next process
+
+
 def test_solution_without_the_feasibility_mask_is_set_aside(small, tmp_path):
     """A nearest-node solution saved without its per-step feasibility mask (which the replay
     needs): named, set aside, solved again; not a traceback on every later run."""

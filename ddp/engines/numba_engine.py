@@ -12,6 +12,11 @@ generated module that imports the inner function by name, and compiled there wit
 ``cache=True``: the second process that solves the same kind of problem loads the machine code
 from disk (:func:`kernel_dir`). An inner function that cannot be imported by name (a closure) is
 compiled in memory instead, without the disk cache.
+
+When a disk-cached kernel has no machine code on disk for its argument types yet, a child
+process compiles it and saves it there, and the calling process loads it (:func:`_call`): the
+compiler's memory, about 180 MB for the level-set kernel, then leaves with the child instead of
+staying in a long-lived solving process.
 """
 from __future__ import annotations
 
@@ -19,6 +24,8 @@ import hashlib
 import importlib.util
 import inspect
 import os
+import pickle
+import subprocess
 import sys
 import tempfile
 from functools import cache
@@ -139,6 +146,52 @@ def _compile(template_name: str, inner, inner_global: str):
     return getattr(module, template_name)
 
 
+#: run by the child process of :func:`_compile_in_child`; its job arrives pickled on stdin
+_CHILD = """
+import importlib.util, pickle, sys
+job = pickle.load(sys.stdin.buffer)
+sys.path[:] = job["sys_path"]
+spec = importlib.util.spec_from_file_location(job["module"], job["file"])
+module = importlib.util.module_from_spec(spec)
+sys.modules[spec.name] = module
+spec.loader.exec_module(module)
+getattr(module, job["name"]).compile(job["sig"])
+"""
+
+
+def _compile_in_child(kernel, sig) -> bool:
+    """Compile the disk-cached ``kernel`` for the argument types ``sig`` in a child process, which
+    saves the machine code in numba's disk cache; True if it did. On failure a note names the
+    kernel and the child's last line of error, and the caller compiles here instead."""
+    py = kernel.py_func
+    job = dict(sys_path=list(sys.path), module=py.__module__, file=py.__code__.co_filename, name=py.__name__, sig=sig)
+    try:
+        r = subprocess.run([sys.executable, "-c", _CHILD], input=pickle.dumps(job), capture_output=True, timeout=1800)
+    except (OSError, subprocess.SubprocessError) as e:
+        _note(f"note: the kernel {py.__name__} could not be compiled in a child process ({e}); compiling it here")
+        return False
+    if r.returncode != 0:
+        last = (r.stderr.decode(errors="replace").strip().splitlines() or ["exit status %d" % r.returncode])[-1]
+        _note(f"note: compiling the kernel {py.__name__} in a child process failed ({last}); compiling it here")
+        return False
+    return True
+
+
+def _call(kernel, args) -> None:
+    """``kernel(*args)``. At a disk-cached kernel's first call in this process whose machine code
+    is not on disk yet, it is compiled in a child process first (see the module's docstring)."""
+    if not kernel.overloads and os.path.isfile(kernel.py_func.__code__.co_filename):
+        import numba
+        sig = tuple(numba.typeof(a) for a in args)
+        try:
+            on_disk = kernel._cache.load_overload(sig, kernel.targetctx) is not None
+        except Exception:     # numba's cache internals are not the ones this was written for: compile here
+            on_disk = True
+        if not on_disk:
+            _compile_in_child(kernel, sig)
+    kernel(*args)
+
+
 def make_kernel(inner_row):
     """The nearest-node step kernel for one inner transition (:func:`numba_kernels.nearest_kernel`)."""
     return _compile("nearest_kernel", inner_row, "inner_row")
@@ -159,9 +212,9 @@ def step_numba(stage, inner_grid, inner_row, tab, c2g_next, penalty, out_c2g, ou
     (state, input) pairs were evaluated (the rest were pruned)."""
     kernel = make_kernel(inner_row)
     evals = np.zeros(stage.cost.shape[0], np.int64)
-    kernel(stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), stage.aux,
-           inner_grid.values, np.ascontiguousarray(tab.T), c2g_next, float(penalty), inner_grid.uniform, inner_grid.x0,
-           inner_grid.dx if inner_grid.dx else 1.0, _threads(), out_c2g, out_pol, evals)
+    _call(kernel, (stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), stage.aux,
+                   inner_grid.values, np.ascontiguousarray(tab.T), c2g_next, float(penalty), inner_grid.uniform,
+                   inner_grid.x0, inner_grid.dx if inner_grid.dx else 1.0, _threads(), out_c2g, out_pol, evals))
     return int(evals.sum())
 
 
@@ -178,8 +231,7 @@ def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J,
     rise = np.ascontiguousarray(stage.rise2, dtype=np.float64) if local else np.zeros((1, 1))
     floor2 = np.full(len(inner_grid), -np.inf) if floor2 is None else floor2
     low2 = -np.inf if low2 is None else float(low2)
-    kernel(stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), w1, g1, stage.aux, rise, local, floor2,
-           low2,
-           inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
-           inner_grid.x0, inner_grid.dx if inner_grid.dx else 1.0, _threads(), out_J, out_L, out_pol, evals)
+    _call(kernel, (stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), w1, g1, stage.aux, rise, local,
+                   floor2, low2, inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
+                   inner_grid.x0, inner_grid.dx if inner_grid.dx else 1.0, _threads(), out_J, out_L, out_pol, evals))
     return int(evals.sum())
