@@ -171,7 +171,7 @@ def _compile_in_child(kernel, sig) -> bool:
         _note(f"note: the kernel {py.__name__} could not be compiled in a child process ({e}); compiling it here")
         return False
     if r.returncode != 0:
-        last = (r.stderr.decode(errors="replace").strip().splitlines() or ["exit status %d" % r.returncode])[-1]
+        last = (r.stderr.decode(errors="replace").strip().splitlines() or [f"exit status {r.returncode}"])[-1]
         _note(f"note: compiling the kernel {py.__name__} in a child process failed ({last}); compiling it here")
         return False
     return True
