@@ -121,6 +121,10 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         bar = tqdm(total=N, desc=f"DDP {engine}", unit="step", leave=False)
     out = np.empty(n_states, np.float64)
     pol_k = np.empty(n_states, np.int64 if engine == "numpy" else pdt)
+    # the level-set kernel evaluates the step after's choice first (a near-best start for its
+    # bounds; the result does not depend on it)
+    pol_next = np.empty_like(pol_k)
+    seeded = False
     for k in steps:
         ta = time.perf_counter()
         stage = problem.stage(k)
@@ -137,7 +141,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             else:
                 from .engines.numba_engine import step_numba_level
                 evaluated += step_numba_level(stage, problem.inner_grid, problem.inner_numba_level, tab, c2g, level,
-                                              out, out_L, pol_k, floor2, low2)
+                                              out, out_L, pol_k, floor2, low2, pol_next if seeded else None)
             level, out_L = out_L, level
         elif engine == "numpy":
             for lo in range(0, n_states, plan.states_per_partition):
@@ -150,6 +154,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         t_stage += tb - ta
         t_kernel += tc - tb
         policy[k] = pol_k
+        if interpolate and engine == "numba":
+            pol_k, pol_next = pol_next, pol_k
+            seeded = True
         c2g, out = out, c2g
         if c2g_all is not None:
             c2g_all.put(k, c2g)

@@ -93,6 +93,20 @@ def _below_py(xh, x0, inv_dx, n2, J, pJ, row, mar):
     return cell_min(J[row + fl], J[row + fl + 1], u - fl, pJ[row + fl]) - mar
 
 
+def _block_min_py(J, pJ, bj, bl, q0, lo, w):
+    """The level-set kernel's block table entry: the least ``pJ[q0 + i] - bj[i]`` over the block's
+    nodes ``lo..lo+w-1``, or -inf if any of them is infeasible (``bl > 0``) or has an infinite
+    ``J[q0 + i]`` (where the interpolant is not above the line between the running minima).
+    Branch-free, so that it is vectorised."""
+    v = np.inf
+    for i in range(lo, lo + w):
+        q = q0 + i
+        d = pJ[q] - bj[i]
+        d = -np.inf if (bl[i] > 0.0) | (J[q] == np.inf) else d
+        v = d if d < v else v
+    return v
+
+
 def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om):
     """The level-set kernel's open flags of inner node ``i`` for input ``u``, branch-free: ``rm``,
     may its row bounds (level ``ll``, cost ``lj``; ``rowf``: ``ll <= 0``) still change it; ``om``,
@@ -152,5 +166,6 @@ blend = numba.njit(inline="always", cache=True)(_blend_py)
 cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
 below = numba.njit(inline="always", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
+block_min = numba.njit(cache=True)(_block_min_py)
 weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
 next_run = numba.njit(inline="always", cache=True)(_next_run_py)

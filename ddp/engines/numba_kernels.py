@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from .numba_helpers import below as _below
+from .numba_helpers import block_min as _block_min
 from .numba_helpers import blend as _blend
 from .numba_helpers import cell_min as _cell_min
 from .numba_helpers import deal as _deal
@@ -26,9 +27,170 @@ from .numba_helpers import weights_uniform as _weights_uniform
 #: bound to the problem's inner functions in each generated module
 inner_row = None
 inner_level = None
+#: inner nodes per block of the level-set kernel's block bound
+BW = 16
 
-__all__ = ["nearest_kernel", "level_kernel", "math", "np", "numba", "_below", "_blend", "_cell_min", "_deal", "_lin", "_mask",
+__all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin", "_mask",
            "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
+
+
+#: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
+PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs", "_order_inputs", "_block_tables", "_rebuild_runs")}
+
+
+def _offer_run(u, a, b, c, row, w1, g1, aux_u, x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
+               bl, bj, arg):
+    """The level-set kernel's evaluation of input ``u`` on the inner nodes ``a..b-1`` (unsigned)
+    of one outer node: each node's level and cost, and the lexicographic choice against the node's
+    best so far (``bl``, ``bj``, ``arg``, updated in place). ``c``, ``row``, ``w1``, ``g1``: the
+    input's step cost, first next-row offset, next-row weight and outer level. Returns ``b - a``."""
+    n2 = x2vals.shape[0]
+    un2 = np.uint64(n2)
+    inner_level(aux_u, x2vals, tab, a, b, x2n, ok, g)
+    if uniform:
+        for i2 in range(a, b):
+            jj[i2], tw[i2] = _weights_uniform(x2n[i2], x0, dx, n2)
+    else:
+        for i2 in range(a, b):
+            jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
+    for i2 in range(a, b):
+        if not ok[i2]:
+            continue
+        j = np.uint64(row + jj[i2])
+        t = tw[i2]
+        lv = _blend(L_next, j, t, w1, un2)
+        gi = g[i2] if g[i2] > g1 else g1
+        lc = gi if gi > lv else lv
+        if lc <= 0.0:
+            jc = c + _blend(J_next, j, t, w1, un2)
+            # both feasible: cost decides, then the lower input
+            if not (bl[i2] > 0.0) and not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
+                continue
+        elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
+            jc = c + _blend(J_next, j, t, w1, un2)
+        else:
+            continue
+        bl[i2] = lc
+        bj[i2] = jc
+        arg[i2] = u
+    return np.int64(b - a)
+
+
+def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next, uniform, x0,
+               dx, x2n, ok, g, jj, tw, bl, bj, arg):
+    """The level-set kernel's guess for outer node ``i1``: each run of inner nodes whose guessed
+    input (``seed[base + i]``) is the same is evaluated for that input (if it is one the kernel
+    evaluates at all: ``phase < 2``). Returns the pairs evaluated."""
+    n2 = x2vals.shape[0]
+    nu = cost.shape[1]
+    evals = np.int64(0)
+    one = np.uint64(1)
+    un2 = np.uint64(n2)
+    ubase = np.uint64(base)
+    a = np.uint64(0)
+    while a < un2:
+        us = np.int64(seed[ubase + a])
+        b = a + one
+        while b < un2 and seed[ubase + b] == seed[ubase + a]:
+            b += one
+        if 0 <= us < nu and phase[us] < 2.0:
+            evals += _offer_run(us, a, b, cost[i1, us], next1[i1, us] * n2, next1_w[i1, us], level1[i1, us],
+                                aux[i1, us], x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
+                                bl, bj, arg)
+        a = b
+    return evals
+
+
+def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order):
+    """The level-set kernel's row bounds of outer node ``i1``'s inputs (``LL``, ``LJ``), their
+    phase (0: may give a feasible level, 1: may not, 2: cannot change any node) and the order in
+    which they are taken (``order``): phase 0 by ``LJ``, then phase 1 by ``LL``, each stable in the
+    input index. Returns how many inputs are ordered (phases 0 and 1)."""
+    nu = cost.shape[1]
+    key = np.full(nu, np.inf)
+    for u in range(nu):
+        LL[u] = np.inf
+        LJ[u] = np.inf
+        phase[u] = 2.0
+        if not (valid[i1, u] and feas[i1, u]):
+            continue                      # hard-infeasible: L = inf never wins
+        r = next1[i1, u]
+        ml, mj = lmin[r], jmin[r]
+        if next1_w[i1, u] > 0.0:
+            ml = min(ml, lmin[r + 1])
+            mj = min(mj, jmin[r + 1])
+        LL[u] = max(level1[i1, u], ml)
+        LJ[u] = cost[i1, u] + mj
+        if LL[u] == np.inf:
+            # no finite level reachable: L = inf, which changes no node (a tie with an
+            # infinite node keeps its lower input); phase 2, never visited
+            continue
+        if LL[u] <= 0.0:
+            phase[u], key[u] = 0.0, LJ[u]
+        else:
+            phase[u], key[u] = 1.0, LL[u]
+    # phase, then key, then input index: each phase's inputs in index order, then a stable
+    # sort of each by its key
+    p0 = np.empty(nu, np.int64)
+    p1 = np.empty(nu, np.int64)
+    n0 = 0
+    n1p = 0
+    for u in range(nu):
+        if phase[u] == 0.0:
+            p0[n0] = u
+            n0 += 1
+        elif phase[u] == 1.0:
+            p1[n1p] = u
+            n1p += 1
+    s0 = np.argsort(key[p0[:n0]], kind="mergesort")
+    for o in range(n0):
+        order[o] = p0[s0[o]]
+    s1 = np.argsort(key[p1[:n1p]], kind="mergesort")
+    for o in range(n1p):
+        order[n0 + o] = p1[s1[o]]
+    return n0 + n1p
+
+
+def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, n2):
+    """The level-set kernel's block table of outer node ``i1``: one row per (next outer row,
+    shift) its phase-0 inputs of the local bound can use, every entry not yet built (NaN); the
+    row of (row ``r``, shift ``K``) is ``rowslot[r] * nK + K - kmin``. Returns ``(tbl, rowslot,
+    kmin, nK)``."""
+    nu = phase.shape[0]
+    kmin = 1 << 40
+    kmax = -(1 << 40)
+    nr_used = 0
+    rowslot = np.full(n1n, -1, np.int64)
+    if local:
+        for u in range(nu):
+            if phase[u] == 0.0 and next1_w[i1, u] == 0.0:
+                # the same shift as the kernel's local bound takes
+                K = int(math.floor(rise[i1, u] * inv_dx + 1e-8 + emesh + 1e-9))
+                kmin = min(kmin, K)
+                kmax = max(kmax, K)
+                if rowslot[next1[i1, u]] < 0:
+                    rowslot[next1[i1, u]] = nr_used
+                    nr_used += 1
+    nK = kmax - kmin + 2 if nr_used > 0 else 0
+    return np.full((nr_used * nK, (n2 + BW - 1) // BW), np.nan), rowslot, kmin, nK
+
+
+def _rebuild_runs(rm, seg_a, seg_b, nseg, out_a, out_b):
+    """The runs of set ``rm`` within the runs ``seg_a/seg_b[:nseg]``, into ``out_a/out_b``
+    (a run can split in several, so they cannot be written in place). Returns their number."""
+    m = 0
+    for s in range(nseg):
+        a = np.uint64(seg_a[s])
+        b0 = np.uint64(seg_b[s])
+        while a < b0:
+            a, b = _next_run(rm, a, b0)
+            if a == b0:
+                break
+            out_a[m] = a
+            out_b[m] = b
+            m += 1
+            a = b
+    return m
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -148,7 +310,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
 
 
 def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, floor2, low2, x2vals, tab, J_next, L_next,
-           uniform, x0, dx, nt, out_J, out_L, out_pol, out_evals):
+           uniform, x0, dx, nt, seed, use_seed, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
     ``inner_level(aux_u, x2vals, tab_t, lo, hi, out_x2n, out_ok, out_g)`` fills the next inner
@@ -180,6 +342,12 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
     node ``x2`` is at least ``max(floor2, low2 - x2 - rise)``. An infeasible node whose level is
     below that cannot change; at it, only by a tie with a lower input index, so an input above
     its arg-min skips it.
+
+    **A guess first** (``use_seed``: ``seed``, one input per state, e.g. the step after's
+    choice). Before the inputs are taken in their order, each run of inner nodes with the same
+    guessed input is evaluated for it, so that the bounds start from a near-best total instead
+    of infinity. The choice is a minimum under a total order (lexicographic with the input
+    index), so the order in which pairs are evaluated does not change it, nor does the guess.
     """
     n1, nu = cost.shape
     n2 = x2vals.shape[0]
@@ -215,48 +383,11 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
         base = i1 * n2
         evals = 0                                # (state, input) pairs evaluated, for benchmarks
         om = np.zeros(n2, np.bool_)
-        LL = np.full(nu, np.inf)
-        LJ = np.full(nu, np.inf)
-        key = np.full(nu, np.inf)
-        phase = np.full(nu, 2.0)
-        for u in range(nu):
-            if not (valid[i1, u] and feas[i1, u]):
-                continue                      # hard-infeasible: L = inf never wins
-            r = next1[i1, u]
-            ml, mj = lmin[r], jmin[r]
-            if next1_w[i1, u] > 0.0:
-                ml = min(ml, lmin[r + 1])
-                mj = min(mj, jmin[r + 1])
-            LL[u] = max(level1[i1, u], ml)
-            LJ[u] = cost[i1, u] + mj
-            if LL[u] == np.inf:
-                # no finite level reachable: L = inf, which changes no node (a tie with an
-                # infinite node keeps its lower input); phase 2, never visited
-                continue
-            if LL[u] <= 0.0:
-                phase[u], key[u] = 0.0, LJ[u]
-            else:
-                phase[u], key[u] = 1.0, LL[u]
-        # phase, then key, then input index: each phase's inputs in index order, then a stable
-        # sort of each by its key (the hard-infeasible phase 2 is never visited)
-        p0 = np.empty(nu, np.int64)
-        p1 = np.empty(nu, np.int64)
-        n0 = 0
-        n1p = 0
-        for u in range(nu):
-            if phase[u] == 0.0:
-                p0[n0] = u
-                n0 += 1
-            elif phase[u] == 1.0:
-                p1[n1p] = u
-                n1p += 1
-        order = np.empty(n0 + n1p, np.int64)
-        s0 = np.argsort(key[p0[:n0]], kind="mergesort")
-        for o in range(n0):
-            order[o] = p0[s0[o]]
-        s1 = np.argsort(key[p1[:n1p]], kind="mergesort")
-        for o in range(n1p):
-            order[n0 + o] = p1[s1[o]]
+        LL = np.empty(nu)
+        LJ = np.empty(nu)
+        phase = np.empty(nu)
+        order = np.empty(nu, np.int64)
+        n_ord = _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order)
         bj = np.full(n2, np.inf)
         bl = np.full(n2, np.inf)
         arg = np.zeros(n2, np.int64)
@@ -271,11 +402,17 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
         seg_a2 = np.empty(n2 // 2 + 1, np.int64)
         seg_b2 = np.empty(n2 // 2 + 1, np.int64)
         nseg = 1
-        rm = np.zeros(n2, np.bool_)
+        rm = np.ones(n2, np.bool_)
+        cr_a = np.empty(n2 + 1, np.uint64)
+        cr_b = np.empty(n2 + 1, np.uint64)
         one = np.uint64(1)
         un2 = np.uint64(n2)
         covered = n2                             # nodes in the runs seg_a/seg_b
-        for o in range(n0 + n1p):
+        tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, n2)
+        if use_seed:
+            evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
+                                uniform, x0, dx, x2n, ok, g, jj, tw, bl, bj, arg)
+        for o in range(n_ord):
             u = order[o]
             ll, lj = LL[u], LJ[u]
             rowf = ll <= 0.0
@@ -293,13 +430,15 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 sh = dh * inv_dx + 1e-8 + emesh + 1e-9
                 K = int(math.floor(sh))
                 tK = sh - K
+                s0 = rowslot[r1] * nK + (K - kmin)
                 b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
                 b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
             else:
-                K, tK, b_lo, b_hi = 0, 0.0, -np.inf, -np.inf
+                K, tK, b_lo, b_hi, s0 = 0, 0.0, -np.inf, -np.inf, 0
             # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
             # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
             nrow = 0
+            ncr = 0
             for s in range(nseg):
                 a0 = seg_a[s]
                 b0 = seg_b[s]
@@ -307,24 +446,64 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 ib = max(min(b0, n2 - 1 - K), ia) if near else b0
                 for i in range(np.uint64(a0), np.uint64(ia)):
                     nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                if ia > a0:
+                    cr_a[ncr] = np.uint64(a0)
+                    cr_b[ncr] = np.uint64(ia)
+                    ncr += 1
                 if ib > ia:
                     off = np.uint64(row + K)
-                    for i in range(np.uint64(ia), np.uint64(ib)):
-                        q = off + i
-                        bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
-                        nrow += _mask(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                    i = ia
+                    while i < ib:
+                        blo = (i // BW) * BW
+                        end = min(blo + BW, ib)
+                        if i == blo and end == blo + BW:
+                            # a whole block: its table bound first (see the docstring)
+                            t0 = tbl[s0, i // BW]
+                            if t0 != t0:
+                                t0 = _block_min(J_next, pJ, bj, bl, row + K, blo, BW)
+                                tbl[s0, i // BW] = t0
+                            t1 = tbl[s0 + 1, i // BW]
+                            if t1 != t1:
+                                t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, blo, BW)
+                                tbl[s0 + 1, i // BW] = t1
+                            lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
+                                10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+                            if lbv > 0.0:
+                                nrow += BW
+                                i = end
+                                continue
+                        for ii in range(np.uint64(i), np.uint64(end)):
+                            q = off + ii
+                            bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
+                            nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                        if ncr > 0 and cr_b[ncr - 1] == np.uint64(i):
+                            cr_b[ncr - 1] = np.uint64(end)
+                        else:
+                            cr_a[ncr] = np.uint64(i)
+                            cr_b[ncr] = np.uint64(end)
+                            ncr += 1
+                        i = end
                 for i in range(np.uint64(ib), np.uint64(b0)):
                     nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                if b0 > ib:
+                    if ncr > 0 and cr_b[ncr - 1] == np.uint64(ib):
+                        cr_b[ncr - 1] = np.uint64(b0)
+                    else:
+                        cr_a[ncr] = np.uint64(ib)
+                        cr_b[ncr] = np.uint64(b0)
+                        ncr += 1
             if nrow == 0:
                 break                         # the row-open sets only shrink: nothing can change
-            for s in range(nseg):
-                ua0 = np.uint64(seg_a[s])
-                ub0 = np.uint64(seg_b[s])
+            for s in range(ncr):
+                ua0 = cr_a[s]
+                ub0 = cr_b[s]
                 a = ua0
                 while a < ub0:
                     a, b = _next_run(om, a, ub0)
                     if a == ub0:
                         break
+                    # _offer_run's evaluation, written out: as a call, compiled by numba's plain
+                    # pipeline, it made the kernel 1.3x slower (docs/benchmarks.md, speed round 10)
                     inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
                     evals += np.int64(b - a)
                     if uniform:
@@ -359,18 +538,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
                 # are subsets of this input's)
                 # into the spare buffers: a run can split in several, so writing in place would
                 # overwrite runs not yet read
-                m = 0
-                for s in range(nseg):
-                    a = np.uint64(seg_a[s])
-                    b0 = np.uint64(seg_b[s])
-                    while a < b0:
-                        a, b = _next_run(rm, a, b0)
-                        if a == b0:
-                            break
-                        seg_a2[m] = a
-                        seg_b2[m] = b
-                        m += 1
-                        a = b
+                m = _rebuild_runs(rm, seg_a, seg_b, nseg, seg_a2, seg_b2)
                 seg_a, seg_a2 = seg_a2, seg_a
                 seg_b, seg_b2 = seg_b2, seg_b
                 nseg = m
