@@ -5,12 +5,16 @@ every input; the numba engine must then give the NumPy engine's policy and cost-
 level), which evaluates every pair. The inner transition is the vehicle's pack step on a
 constant ``V_oc`` and ``R``, a shift of the SOC by the power's current, so that no kernel is
 compiled for this test alone."""
+import dataclasses
+
 import numpy as np
 import pytest
 
 from ddp import Grid, Stage, solve
+from ddp.engines.numba_helpers import _block_min_py, _cell_min_py
+from ddp.engines.numba_kernels import BW
 from phev_cosim.dp.pack_kernels import pack_level, pack_row
-from phev_cosim.dp.problem import inner_numpy, inner_numpy_level
+from phev_cosim.dp.problem import inner_numpy, inner_numpy_level, pack_rise_max
 
 NU = 40
 V_OC, R, DTQ = 200.0, 0.1, 3e-4          # up to 100 kW deliverable; 1000 A moves the SOC by 0.3
@@ -75,3 +79,68 @@ def test_split_runs_keep_the_runs_after_them(problem, seed):
     assert np.array_equal(np.asarray(fast.c2g), np.asarray(full.c2g))
     if problem.level_set:
         assert np.array_equal(np.asarray(fast.level), np.asarray(full.level))
+
+
+class RoughLocal(RoughLevel):
+    """:class:`RoughLevel` over more steps with the pack's rise bound (so that the level-set
+    kernel's local bound, its block bound and its guess from the step after all run) and a
+    terminal cost that is infinite at some inner nodes (cells with an infinite lower node)."""
+
+    def __init__(self, seed: int):
+        super().__init__(seed, n2=301, n_steps=5)
+        rng = np.random.default_rng(100 + seed)
+        self.term[rng.random(len(self.term)) < 0.05] = np.inf
+
+    def stage(self, k: int) -> Stage:
+        s = super().stage(k)
+        return dataclasses.replace(s, rise2=pack_rise_max(s.aux, self.inner_tables()))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_block_bound_and_guess_keep_the_exhaustive_choice(seed):
+    fast = solve(RoughLocal(seed), store_all_c2g=True)
+    full = solve(RoughLocal(seed), engine="numpy", store_all_c2g=True)
+    assert fast.meta["pairs_evaluated"] < full.meta["pairs_evaluated"]
+    assert np.array_equal(fast.policy, full.policy)
+    assert np.array_equal(np.asarray(fast.c2g), np.asarray(full.c2g))
+    assert np.array_equal(np.asarray(fast.level), np.asarray(full.level))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_block_bound_is_below_every_node_bound_of_its_block(seed):
+    """The block bound against each node's local bound, by brute force: rows with leading and
+    scattered infinite nodes, bests of every kind (infinite, infeasible, below and above)."""
+    rng = np.random.default_rng(seed)
+    n, w = 400, BW
+    J = np.cumsum(rng.normal(-0.01, 0.05, n)) + 5.0
+    J[: rng.integers(0, 30)] = np.inf
+    J[rng.random(n) < 0.05] = np.inf
+    fin = np.where(np.isfinite(J), J, np.inf)
+    pJ = np.minimum.accumulate(fin)
+    mJ = 1e-13 * (np.abs(J[np.isfinite(J)]).max() + 1.0)
+    checked = 0
+    for _ in range(300):
+        K = int(rng.integers(-20, 40))
+        t = float(rng.random())
+        c = float(rng.normal(0.0, 0.1))
+        lo = int(rng.integers(max(0, -K), n - 1 - K - w)) // w * w
+        if lo < max(0, -K):
+            continue
+        idx = np.arange(lo, lo + w)
+        shift = rng.uniform(-0.3, 0.1)          # bests below the bounds (closed) and around them
+        bj = c + np.where(np.isfinite(pJ[idx + K]), pJ[idx + K], 5.0) + shift + rng.normal(0.0, 0.05, w)
+        bj[rng.random(w) < 0.05] = np.inf
+        bl = np.where(rng.random(w) < 0.05, 1.0, -1.0)
+        best = np.full(n, np.nan)
+        lvl = np.full(n, np.nan)
+        best[idx], lvl[idx] = bj, bl
+        t0 = _block_min_py(J, pJ, best, lvl, K, lo, w)
+        t1 = _block_min_py(J, pJ, best, lvl, K + 1, lo, w)
+        lb = (c - mJ) + ((1.0 - t) * t0 + t * t1) - (10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+        for i in idx:
+            if lvl[i] > 0:
+                continue                     # an infeasible node is never closed by a cost bound
+            node = c + (_cell_min_py(J[i + K], J[i + K + 1], t, pJ[i + K]) - mJ)
+            assert not (lb > 0.0 and node <= best[i]), (seed, K, t, i)
+            checked += lb > 0.0
+    assert checked > 100                     # the bound closes blocks in this sample

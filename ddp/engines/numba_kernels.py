@@ -13,8 +13,8 @@ import numba
 import numpy as np
 
 from .numba_helpers import below as _below
-from .numba_helpers import block_min as _block_min
 from .numba_helpers import blend as _blend
+from .numba_helpers import block_min as _block_min
 from .numba_helpers import cell_min as _cell_min
 from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
@@ -30,12 +30,13 @@ inner_level = None
 #: inner nodes per block of the level-set kernel's block bound
 BW = 16
 
-__all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin", "_mask",
-           "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
+__all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
+           "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
+           "_mask", "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
-PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs", "_order_inputs", "_block_tables", "_rebuild_runs")}
+PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs")}
 
 
 def _offer_run(u, a, b, c, row, w1, g1, aux_u, x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
@@ -342,6 +343,16 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
     node ``x2`` is at least ``max(floor2, low2 - x2 - rise)``. An infeasible node whose level is
     below that cannot change; at it, only by a tie with a lower input index, so an input above
     its arg-min skips it.
+
+    **A block bound** (with the local bound). The inner nodes fall into blocks of ``BW``. For
+    an input whose local bound reads the next row at shift ``K + tK`` (``0 <= tK < 1``), every
+    node ``i`` of a block has ``bound(i) - best(i) >= (1 - tK) T[K] + tK T[K + 1]``, less the
+    margins, where ``T[K]`` is the least ``pJ[i + K] - best(i)`` over the block (``pJ``: the
+    row's running minimum; the interpolant is at least the line between the running minima where
+    the cell's lower node is finite). Where that is above 0 no node of the block can change and
+    none is visited. ``T`` is built per (next row, shift, block) at its first use by an outer node;
+    the best only falls, so an entry built earlier stays a lower bound. A block with an infeasible
+    node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always visited).
 
     **A guess first** (``use_seed``: ``seed``, one input per state, e.g. the step after's
     choice). Before the inputs are taken in their order, each run of inner nodes with the same
