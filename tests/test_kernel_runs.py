@@ -119,28 +119,29 @@ def test_block_bound_is_below_every_node_bound_of_its_block(seed):
     pJ = np.minimum.accumulate(fin)
     mJ = 1e-13 * (np.abs(J[np.isfinite(J)]).max() + 1.0)
     checked = 0
-    for _ in range(300):
-        K = int(rng.integers(-20, 40))
-        t = float(rng.random())
-        c = float(rng.normal(0.0, 0.1))
-        lo = int(rng.integers(max(0, -K), n - 1 - K - w)) // w * w
-        if lo < max(0, -K):
-            continue
-        idx = np.arange(lo, lo + w)
-        shift = rng.uniform(-0.3, 0.1)          # bests below the bounds (closed) and around them
-        bj = c + np.where(np.isfinite(pJ[idx + K]), pJ[idx + K], 5.0) + shift + rng.normal(0.0, 0.05, w)
-        bj[rng.random(w) < 0.05] = np.inf
-        bl = np.where(rng.random(w) < 0.05, 1.0, -1.0)
-        best = np.full(n, np.nan)
-        lvl = np.full(n, np.nan)
-        best[idx], lvl[idx] = bj, bl
-        t0 = _block_min_py(J, pJ, best, lvl, K, lo, w)
-        t1 = _block_min_py(J, pJ, best, lvl, K + 1, lo, w)
-        lb = (c - mJ) + ((1.0 - t) * t0 + t * t1) - (10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
-        for i in idx:
-            if lvl[i] > 0:
-                continue                     # an infeasible node is never closed by a cost bound
-            node = c + (_cell_min_py(J[i + K], J[i + K + 1], t, pJ[i + K]) - mJ)
-            assert not (lb > 0.0 and node <= best[i]), (seed, K, t, i)
-            checked += lb > 0.0
+    with np.errstate(invalid="ignore"):      # inf - inf in the scalar helpers: handled by their rules
+        for _ in range(300):
+            K = int(rng.integers(-20, 40))
+            t = float(rng.random())
+            c = float(rng.normal(0.0, 0.1))
+            lo = int(rng.integers(max(0, -K), n - 1 - K - w)) // w * w
+            if lo < max(0, -K):
+                continue
+            idx = np.arange(lo, lo + w)
+            shift = rng.uniform(-0.3, 0.1)          # bests below the bounds (closed) and around them
+            bj = c + np.where(np.isfinite(pJ[idx + K]), pJ[idx + K], 5.0) + shift + rng.normal(0.0, 0.05, w)
+            bj[rng.random(w) < 0.05] = np.inf
+            bl = np.where(rng.random(w) < 0.05, 1.0, -1.0)
+            best = np.full(n, np.nan)
+            lvl = np.full(n, np.nan)
+            best[idx], lvl[idx] = bj, bl
+            t0 = _block_min_py(J, pJ, best, lvl, K, lo, w)
+            t1 = _block_min_py(J, pJ, best, lvl, K + 1, lo, w)
+            lb = (c - mJ) + ((1.0 - t) * t0 + t * t1) - (10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+            for i in idx:
+                if lvl[i] > 0:
+                    continue                     # an infeasible node is never closed by a cost bound
+                node = c + (_cell_min_py(J[i + K], J[i + K + 1], t, pJ[i + K]) - mJ)
+                assert not (lb > 0.0 and node <= best[i]), (seed, K, t, i)
+                checked += lb > 0.0
     assert checked > 100                     # the bound closes blocks in this sample
