@@ -28,7 +28,7 @@ from .numba_helpers import weights_uniform as _weights_uniform
 inner_row = None
 inner_level = None
 #: inner nodes per block of the level-set kernel's block bound
-BW = 16
+BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
            "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
