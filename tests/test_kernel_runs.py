@@ -111,7 +111,8 @@ def test_block_bound_is_below_every_node_bound_of_its_block(seed):
     """The block bound against each node's local bound, by brute force: rows with leading and
     scattered infinite nodes, bests of every kind (infinite, infeasible, below and above)."""
     rng = np.random.default_rng(seed)
-    n, w = 400, BW
+    w = BW
+    n = 20 * w
     J = np.cumsum(rng.normal(-0.01, 0.05, n)) + 5.0
     J[: rng.integers(0, 30)] = np.inf
     J[rng.random(n) < 0.05] = np.inf
@@ -120,18 +121,20 @@ def test_block_bound_is_below_every_node_bound_of_its_block(seed):
     mJ = 1e-13 * (np.abs(J[np.isfinite(J)]).max() + 1.0)
     checked = 0
     with np.errstate(invalid="ignore"):      # inf - inf in the scalar helpers: handled by their rules
-        for _ in range(300):
-            K = int(rng.integers(-20, 40))
+        for _ in range(1000):
+            K = int(rng.integers(-w, 2 * w))
             t = float(rng.random())
             c = float(rng.normal(0.0, 0.1))
-            lo = int(rng.integers(max(0, -K), n - 1 - K - w)) // w * w
-            if lo < max(0, -K):
+            lo_min = -(-max(0, -K) // w) * w              # the first block whose nodes all read the row
+            lo_max = n - 1 - K - w                        # ... and the last: node lo + w - 1 reads K + 1 on
+            if lo_max < lo_min:
                 continue
+            lo = lo_min + w * int(rng.integers(0, (lo_max - lo_min) // w + 1))
             idx = np.arange(lo, lo + w)
-            shift = rng.uniform(-0.3, 0.1)          # bests below the bounds (closed) and around them
-            bj = c + np.where(np.isfinite(pJ[idx + K]), pJ[idx + K], 5.0) + shift + rng.normal(0.0, 0.05, w)
-            bj[rng.random(w) < 0.05] = np.inf
-            bl = np.where(rng.random(w) < 0.05, 1.0, -1.0)
+            shift = rng.uniform(-0.4, 0.05)         # bests below the bounds (closed) and around them
+            bj = c + np.where(np.isfinite(pJ[idx + K]), pJ[idx + K], 5.0) + shift + rng.normal(0.0, 0.02, w)
+            bj[rng.random(w) < 0.01] = np.inf
+            bl = np.where(rng.random(w) < 0.01, 1.0, -1.0)
             best = np.full(n, np.nan)
             lvl = np.full(n, np.nan)
             best[idx], lvl[idx] = bj, bl
