@@ -57,9 +57,12 @@ class Stage:
                                          # the outer constraints that ``feasible`` leaves out
     rise2: np.ndarray | None = None      # optional, with interpolation: an upper bound of
                                          # ``x2_next - x2`` over every inner node where the inner
-                                         # part is ok (lets the kernel bound a node's cost locally)
+                                         # part is ok (lets the kernel bound a node's cost locally);
+                                         # (n1, n_u), or (n1, n_u, n_b): one per band of inner nodes
+    rise2_band: int | None = None        # with a 3-D rise2: inner nodes per band (band b: nodes
+                                         # b * rise2_band up to (b + 1) * rise2_band - 1)
 
-    def check(self, n1: int, n_u: int, n1_max: int) -> None:
+    def check(self, n1: int, n_u: int, n1_max: int, n2: int | None = None) -> None:
         for name in ("cost", "feasible", "valid", "next1"):
             a = getattr(self, name)
             if a.shape != (n1, n_u):
@@ -72,8 +75,17 @@ class Stage:
             raise ValueError("Stage.next1: outer index out of range")
         if self.level1 is not None and (self.level1.shape != (n1, n_u) or _any_nan(self.level1)):
             raise ValueError(f"Stage.level1: expected non-NaN values of shape {(n1, n_u)}")
-        if self.rise2 is not None and (self.rise2.shape != (n1, n_u) or _any_nan(self.rise2)):
-            raise ValueError(f"Stage.rise2: expected non-NaN values of shape {(n1, n_u)}")
+        if self.rise2 is not None:
+            banded = self.rise2.ndim == 3
+            if self.rise2.shape[:2] != (n1, n_u) or self.rise2.ndim not in (2, 3) or _any_nan(self.rise2):
+                raise ValueError(f"Stage.rise2: expected non-NaN values of shape {(n1, n_u)} or {(n1, n_u, 'n_b')}")
+            if banded != (self.rise2_band is not None) or (banded and not (
+                    isinstance(self.rise2_band, (int, np.integer)) and self.rise2_band > 0)):
+                raise ValueError(f"Stage.rise2_band: expected a positive number of inner nodes per band with a "
+                                 f"3-D rise2 and None with a 2-D one, got {self.rise2_band!r}")
+            if banded and n2 is not None and self.rise2.shape[2] != -(-n2 // self.rise2_band):
+                raise ValueError(f"Stage.rise2: {self.rise2.shape[2]} bands of {self.rise2_band} nodes, but "
+                                 f"{n2} inner nodes need {-(-n2 // self.rise2_band)}")
         if self.next1_w is not None:
             w = self.next1_w
             if w.shape != (n1, n_u) or not np.all((w >= 0) & (w <= 1)):
@@ -169,7 +181,7 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
         if not isinstance(st, Stage):
             raise ProblemError(f"problem.stage({k}): expected a ddp.Stage, got {type(st).__name__}")
         try:
-            st.check(n1, nu, n1)
+            st.check(n1, nu, n1, n2)
         except ValueError as e:
             raise ProblemError(f"problem.stage({k}): {e}") from None
         if st.next1_w is not None and not level:
@@ -223,14 +235,20 @@ def check_problem(problem, steps: tuple[int, ...] | None = None) -> None:
             # of the first, middle and last outer node
             for i1 in sorted({0, n1 // 2, n1 - 1}):
                 x_np, ok_np = problem.inner_numpy(st.aux[i1, :, None, :], x2[None, :], tab[None])[:2]
-                over = np.asarray(ok_np, bool) & (x_np - x2[None, :] > st.rise2[i1, :, None])
+                if st.rise2.ndim == 2:
+                    lim = np.broadcast_to(st.rise2[i1, :, None], x_np.shape)
+                else:
+                    lim = st.rise2[i1][:, np.arange(len(x2)) // st.rise2_band]
+                over = np.asarray(ok_np, bool) & (x_np - x2[None, :] > lim)
                 if over.any():
                     u, i2 = (int(v[0]) for v in np.nonzero(over))
-                    raise ProblemError(f"problem.stage({k}).rise2 at node {i1}, input {u}: {st.rise2[i1, u]!r}, "
+                    raise ProblemError(f"problem.stage({k}).rise2 at node {i1}, input {u}: {lim[u, i2]!r}, "
                                        f"but inner node {i2} rises by {x_np[u, i2] - x2[i2]!r}")
         stage_row = getattr(problem, "stage_row", None)
         for i1 in sorted({0, n1 // 2, n1 - 1}) if stage_row is not None else ():
             row = stage_row(k, i1)
+            if row.rise2_band != st.rise2_band:
+                raise ProblemError(f"problem.stage_row({k}, {i1}).rise2_band differs from problem.stage({k}).rise2_band")
             for name in ("cost", "feasible", "valid", "next1", "aux", "next1_w", "level1", "rise2"):
                 a, b = getattr(row, name), getattr(st, name)
                 if (a is None) != (b is None) or (b is not None and not np.array_equal(a, b[i1:i1 + 1])):

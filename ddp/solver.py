@@ -128,7 +128,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     for k in steps:
         ta = time.perf_counter()
         stage = problem.stage(k)
-        stage.check(n1, nu, n1)
+        stage.check(n1, nu, n1, n2)
         if stage.next1_w is not None and not interpolate:
             raise ValueError("Stage.next1_w given, but the problem does not ask for interpolation")
         tb = time.perf_counter()

@@ -90,10 +90,12 @@ class RoughLocal(RoughLevel):
         super().__init__(seed, n2=301, n_steps=5)
         rng = np.random.default_rng(100 + seed)
         self.term[rng.random(len(self.term)) < 0.05] = np.inf
+        # one bound of all inner nodes, one per band of 7 (across the kernel's blocks) or of 64
+        self.band = (None, 7, 64)[seed % 3]
 
     def stage(self, k: int) -> Stage:
         s = super().stage(k)
-        return dataclasses.replace(s, rise2=pack_rise_max(s.aux, self.inner_tables()))
+        return dataclasses.replace(s, rise2=pack_rise_max(s.aux, self.inner_tables(), self.band), rise2_band=self.band)
 
 
 @pytest.mark.parametrize("seed", range(6))

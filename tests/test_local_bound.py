@@ -12,21 +12,38 @@ from phev_cosim.dp.problem import MeshSpec, inner_numpy, pack_rise_max
 from phev_cosim.dp.variants import RECOMMENDED
 
 
-def test_pack_rise_bound_holds_on_every_node_and_is_tight(params, udds):
+@pytest.mark.parametrize("band", [None, 32, 7])
+def test_pack_rise_bound_holds_on_every_node_and_is_tight(params, udds, band):
     """Every (engine-speed node, input) of a few steps, every SOC node: the next SOC rises by no
-    more than the bound where the power is deliverable, and the bound is within 1e-4 of the
-    steepest rise (the corners of the V_oc and R box are that close on this pack's maps)."""
+    more than the bound (of all nodes, or of the node's band) where the power is deliverable, and
+    the bound is within 1e-4 of the steepest rise (the corners of the V_oc and R box are that
+    close on this pack's maps). A band's bound is never above the bound of all nodes, and is below
+    it somewhere."""
     prob = RECOMMENDED.problem(params, udds.window(0, 400), MeshSpec(n_s=121))
     tab = prob.inner_tables()
     soc = prob.inner_grid.values
+    nb = 1 if band is None else -(-len(soc) // band)
     for k in (30, 150, 260, 390):
         st = prob.stage(k)
         x, ok = inner_numpy(st.aux[:, :, None, :], soc[None, None, :], tab[None, None])
-        rise = np.where(ok, x - soc[None, None, :], -np.inf).max(axis=2)
-        bound = pack_rise_max(st.aux, tab)
-        assert np.all(rise <= bound)
-        some = np.isfinite(rise)
-        assert some.sum() > 1000 and np.all(bound[some] - rise[some] < 1e-4)
+        up = np.where(ok, x - soc[None, None, :], -np.inf)
+        bound = pack_rise_max(st.aux, tab, band)
+        whole = pack_rise_max(st.aux, tab)
+        if band is None:
+            bound = bound[..., None]
+        assert bound.shape == st.cost.shape + (nb,)
+        counted = 0
+        for b in range(nb):
+            nodes = slice(0, None) if band is None else slice(b * band, (b + 1) * band)
+            rise = up[:, :, nodes].max(axis=2)
+            assert np.all(rise <= bound[..., b])
+            some = np.isfinite(rise)          # none in a band of buffer nodes beyond the SOC limits
+            assert np.all(bound[..., b][some] - rise[some] < 1e-4)
+            counted += some.sum()
+        assert counted > 1000 * nb // 2
+        assert np.all(bound <= whole[..., None])
+        if band is not None:
+            assert (bound < whole[..., None]).any()
 
 
 def _without_bound(prob):
@@ -73,6 +90,41 @@ def test_a_rise_bound_that_does_not_hold_is_refused(params, udds):
         check_problem(prob)
 
 
+def test_rise_bands_that_do_not_cover_the_soc_mesh_are_refused(params, udds):
+    """A banded rise bound whose bands are too few for the SOC mesh (the kernel would read past
+    its last band), or a band width that does not fit its rise bound, is named before a solve."""
+    prob = RECOMMENDED.problem(params, udds.window(180, 200), MeshSpec(n_s=41, n_T=5))
+    prob.rise_band = 8                                  # 41 nodes: 6 bands
+    stage = prob.stage
+    assert stage(3).rise2.shape[2] == 6
+    prob.stage = lambda k: replace(stage(k), rise2=stage(k).rise2[:, :, :5])
+    with pytest.raises(ProblemError, match="5 bands of 8 nodes, but 41 inner nodes need 6"):
+        check_problem(prob)
+    with pytest.raises(ValueError, match="5 bands of 8 nodes"):
+        solve(prob)
+    prob.stage = lambda k: replace(stage(k), rise2_band=None)
+    with pytest.raises(ProblemError, match="rise2_band"):
+        check_problem(prob)
+
+
+def test_banded_rise_bound_is_exact_and_prunes_more(params, udds):
+    """Rise bounds per band of SOC nodes (bands of 16, across the kernel's blocks, and of 64,
+    whole blocks) give the same policy, J and L of every step as one bound over all nodes and as
+    the NumPy engine, and evaluate fewer pairs than one bound over all nodes."""
+    def make(band):
+        prob = RECOMMENDED.problem(params, udds.window(180, 240), MeshSpec(n_s=321, n_T=10))
+        prob.rise_band = band
+        return prob
+    whole = solve(make(10_000), store_all_c2g=True)
+    numpy = solve(make(64), engine="numpy", store_all_c2g=True)
+    for band in (16, 64):
+        banded = solve(make(band), store_all_c2g=True)
+        for other in (whole, numpy):
+            assert np.array_equal(banded.policy, other.policy)
+            assert np.array_equal(banded.c2g, other.c2g) and np.array_equal(banded.level, other.level)
+        assert banded.meta["pairs_evaluated"] < whole.meta["pairs_evaluated"], band
+
+
 def test_a_level_floor_that_does_not_hold_is_refused(params, udds):
     prob = RECOMMENDED.problem(params, udds.window(180, 200), MeshSpec(n_s=41, n_T=5))
     floor = prob.inner_level_floor()
@@ -106,12 +158,17 @@ def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
     P = np.concatenate([rng.uniform(-6e4, 6e4, 4000), [0.0, 1e9, -1e9]])
     drop = np.where(rng.random(P.size) < 0.3, rng.uniform(0, 1e-3, P.size), 0.0)
     aux = np.stack([P, drop], axis=-1)
-    want = pack_rise_max(aux, tab)
-    got = prob._rise_max(aux)
-    assert np.array_equal(got, want) and np.isnan(want).sum() == 0
-    out = np.empty(P.shape)
-    rise_max(P, drop, tab[:, 0].max(), tab[:, 0].min(), tab[:, 1].min(), tab[:, 2].min(), float(tab[0, 3]), out)
-    assert np.array_equal(out, want)
+    for band in (prob.rise_band, 7):
+        prob.__dict__.pop("_rise_extremes", None)
+        prob.rise_band = band
+        want = pack_rise_max(aux, tab, band)
+        got = prob._rise_max(aux)
+        assert got.shape == (P.size, -(-len(tab) // band))
+        assert np.array_equal(got, want) and np.isnan(want).sum() == 0
+    out = np.empty((P.size, 1))
+    ext = [np.array([f(tab[:, c])]) for f, c in ((np.max, 0), (np.min, 0), (np.min, 1), (np.min, 2))]
+    rise_max(P, drop, *ext, float(tab[0, 3]), out)
+    assert np.array_equal(out[:, 0], pack_rise_max(aux, tab))
     for values in (prob.outer_grid.values, np.linspace(0.0, 600.0, 51)):
         g = Grid.from_values(values)
         mid = 0.5 * (values[1:] + values[:-1])

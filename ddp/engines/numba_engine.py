@@ -236,11 +236,17 @@ def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J,
     g1 = stage.level1 if stage.level1 is not None else np.full(stage.cost.shape, -np.inf)
     # the local cost bound needs the stage's rise bound and positions by arithmetic (uniform mesh)
     local = stage.rise2 is not None and bool(inner_grid.uniform)
-    rise = np.ascontiguousarray(stage.rise2, dtype=np.float64) if local else np.zeros((1, 1))
+    n2 = len(inner_grid)
+    if local:
+        # one band of all inner nodes, or the stage's bands of rise2_band nodes
+        rise = np.ascontiguousarray(stage.rise2, dtype=np.float64)
+        rise, rband = (rise[:, :, None], n2) if rise.ndim == 2 else (rise, int(stage.rise2_band))
+    else:
+        rise, rband = np.zeros((1, 1, 1)), n2
     floor2 = np.full(len(inner_grid), -np.inf) if floor2 is None else floor2
     low2 = -np.inf if low2 is None else float(low2)
-    _call(kernel, (stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), w1, g1, stage.aux, rise, local,
-                   floor2, low2, inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
+    _call(kernel, (stage.cost, stage.feasible, stage.valid, stage.next1.astype(np.int64), w1, g1, stage.aux, rise, rband,
+                   local, floor2, low2, inner_grid.values, np.ascontiguousarray(tab.T), J_next, L_next, inner_grid.uniform,
                    inner_grid.x0, inner_grid.dx if inner_grid.dx else 1.0, _threads(),
                    out_pol if seed is None else seed, seed is not None, out_J, out_L, out_pol, evals))
     return int(evals.sum())

@@ -97,14 +97,35 @@ def _block_min_py(J, pJ, bj, bl, q0, lo, w):
     """The level-set kernel's block table entry: the least ``pJ[q0 + i] - bj[i]`` over the block's
     nodes ``lo..lo+w-1``, or -inf if any of them is infeasible (``bl > 0``) or has an infinite
     ``J[q0 + i]`` (where the interpolant is not above the line between the running minima).
-    Branch-free, so that it is vectorised."""
-    v = np.inf
-    for i in range(lo, lo + w):
-        q = q0 + i
-        d = pJ[q] - bj[i]
-        d = -np.inf if (bl[i] > 0.0) | (J[q] == np.inf) else d
-        v = d if d < v else v
-    return v
+    Branch-free, in four running minima: one chain of compare-and-select bounded a single
+    minimum's loop by its latency (a NaN term, ``inf - inf``, is never taken, in any order)."""
+    v0 = np.inf
+    v1 = np.inf
+    v2 = np.inf
+    v3 = np.inf
+    end4 = lo + (w // 4) * 4
+    for i in range(lo, end4, 4):
+        d0 = _block_term(J, pJ, bj, bl, q0, i)
+        d1 = _block_term(J, pJ, bj, bl, q0, i + 1)
+        d2 = _block_term(J, pJ, bj, bl, q0, i + 2)
+        d3 = _block_term(J, pJ, bj, bl, q0, i + 3)
+        v0 = d0 if d0 < v0 else v0
+        v1 = d1 if d1 < v1 else v1
+        v2 = d2 if d2 < v2 else v2
+        v3 = d3 if d3 < v3 else v3
+    for i in range(end4, lo + w):
+        d0 = _block_term(J, pJ, bj, bl, q0, i)
+        v0 = d0 if d0 < v0 else v0
+    v0 = v1 if v1 < v0 else v0
+    v2 = v3 if v3 < v2 else v2
+    return v2 if v2 < v0 else v0
+
+
+def _block_term_py(J, pJ, bj, bl, q0, i):
+    """One node's term of :func:`_block_min_py`."""
+    q = q0 + i
+    d = pJ[q] - bj[i]
+    return -np.inf if (bl[i] > 0.0) | (J[q] == np.inf) else d
 
 
 def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om):
@@ -166,6 +187,7 @@ blend = numba.njit(inline="always", cache=True)(_blend_py)
 cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
 below = numba.njit(inline="always", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
+_block_term = numba.njit(inline="always", cache=True)(_block_term_py)
 block_min = numba.njit(cache=True)(_block_min_py)
 weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
 next_run = numba.njit(inline="always", cache=True)(_next_run_py)

@@ -165,10 +165,11 @@ def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, n2
     if local:
         for u in range(nu):
             if phase[u] == 0.0 and next1_w[i1, u] == 0.0:
-                # the same shift as the kernel's local bound takes
-                K = int(math.floor(rise[i1, u] * inv_dx + 1e-8 + emesh + 1e-9))
-                kmin = min(kmin, K)
-                kmax = max(kmax, K)
+                for b in range(rise.shape[2]):
+                    # the same shift as the kernel's local bound takes
+                    K = int(math.floor(rise[i1, u, b] * inv_dx + 1e-8 + emesh + 1e-9))
+                    kmin = min(kmin, K)
+                    kmax = max(kmax, K)
                 if rowslot[next1[i1, u]] < 0:
                     rowslot[next1[i1, u]] = nr_used
                     nr_used += 1
@@ -310,7 +311,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, floor2, low2, x2vals, tab, J_next, L_next,
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, local, floor2, low2, x2vals, tab, J_next, L_next,
            uniform, x0, dx, nt, seed, use_seed, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
@@ -433,76 +434,89 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, local, fl
             w1 = next1_w[i1, u]
             g1 = level1[i1, u]
             near = local and w1 == 0.0 and rowf
-            dh = rise[i1, u] if local else 0.0
-            lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
             mJ = marJ[r1]
             if near:
-                # the local bound at node i on a uniform mesh: at position i + sh (sh >= the true offset)
-                sh = dh * inv_dx + 1e-8 + emesh + 1e-9
-                K = int(math.floor(sh))
-                tK = sh - K
-                s0 = rowslot[r1] * nK + (K - kmin)
                 b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
                 b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
             else:
-                K, tK, b_lo, b_hi, s0 = 0, 0.0, -np.inf, -np.inf, 0
+                b_lo, b_hi = -np.inf, -np.inf
             # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
             # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
             nrow = 0
             ncr = 0
             for s in range(nseg):
-                a0 = seg_a[s]
-                b0 = seg_b[s]
-                ia = min(max(a0, -K), b0) if near else b0
-                ib = max(min(b0, n2 - 1 - K), ia) if near else b0
-                for i in range(np.uint64(a0), np.uint64(ia)):
-                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                if ia > a0:
-                    cr_a[ncr] = np.uint64(a0)
-                    cr_b[ncr] = np.uint64(ia)
-                    ncr += 1
-                if ib > ia:
-                    off = np.uint64(row + K)
-                    i = ia
-                    while i < ib:
-                        blo = (i // BW) * BW
-                        end = min(blo + BW, ib)
-                        if i == blo and end == blo + BW:
-                            # a whole block: its table bound first (see the docstring)
-                            t0 = tbl[s0, i // BW]
-                            if t0 != t0:
-                                t0 = _block_min(J_next, pJ, bj, bl, row + K, blo, BW)
-                                tbl[s0, i // BW] = t0
-                            t1 = tbl[s0 + 1, i // BW]
-                            if t1 != t1:
-                                t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, blo, BW)
-                                tbl[s0 + 1, i // BW] = t1
-                            lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
-                                10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
-                            if lbv > 0.0:
-                                nrow += BW
-                                i = end
-                                continue
-                        for ii in range(np.uint64(i), np.uint64(end)):
-                            q = off + ii
-                            bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
-                            nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                        if ncr > 0 and cr_b[ncr - 1] == np.uint64(i):
-                            cr_b[ncr - 1] = np.uint64(end)
-                        else:
-                            cr_a[ncr] = np.uint64(i)
-                            cr_b[ncr] = np.uint64(end)
-                            ncr += 1
-                        i = end
-                for i in range(np.uint64(ib), np.uint64(b0)):
-                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                if b0 > ib:
-                    if ncr > 0 and cr_b[ncr - 1] == np.uint64(ib):
-                        cr_b[ncr - 1] = np.uint64(b0)
+                pa = seg_a[s]
+                pb = seg_b[s]
+                while pa < pb:
+                    # one piece of the run per band of the rise bound (one band without it)
+                    bnd_i = pa // rband
+                    a0 = pa
+                    b0 = min(pb, (bnd_i + 1) * rband)
+                    pa = b0
+                    dh = rise[i1, u, bnd_i] if local else 0.0
+                    lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
+                    if near:
+                        # the local bound at node i on a uniform mesh: at position i + sh (sh >= the
+                        # true offset)
+                        sh = dh * inv_dx + 1e-8 + emesh + 1e-9
+                        K = int(math.floor(sh))
+                        tK = sh - K
+                        s0 = rowslot[r1] * nK + (K - kmin)
                     else:
-                        cr_a[ncr] = np.uint64(ib)
-                        cr_b[ncr] = np.uint64(b0)
-                        ncr += 1
+                        K, tK, s0 = 0, 0.0, 0
+                    ia = min(max(a0, -K), b0) if near else b0
+                    ib = max(min(b0, n2 - 1 - K), ia) if near else b0
+                    for i in range(np.uint64(a0), np.uint64(ia)):
+                        nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                    if ia > a0:
+                        if ncr > 0 and cr_b[ncr - 1] == np.uint64(a0):
+                            cr_b[ncr - 1] = np.uint64(ia)
+                        else:
+                            cr_a[ncr] = np.uint64(a0)
+                            cr_b[ncr] = np.uint64(ia)
+                            ncr += 1
+                    if ib > ia:
+                        off = np.uint64(row + K)
+                        i = ia
+                        while i < ib:
+                            blo = (i // BW) * BW
+                            end = min(blo + BW, ib)
+                            if i == blo and end == blo + BW:
+                                # a whole block: its table bound first (see the docstring)
+                                t0 = tbl[s0, i // BW]
+                                if t0 != t0:
+                                    t0 = _block_min(J_next, pJ, bj, bl, row + K, blo, BW)
+                                    tbl[s0, i // BW] = t0
+                                t1 = tbl[s0 + 1, i // BW]
+                                if t1 != t1:
+                                    t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, blo, BW)
+                                    tbl[s0 + 1, i // BW] = t1
+                                lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
+                                    10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+                                if lbv > 0.0:
+                                    nrow += BW
+                                    i = end
+                                    continue
+                            for ii in range(np.uint64(i), np.uint64(end)):
+                                q = off + ii
+                                bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
+                                nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                            if ncr > 0 and cr_b[ncr - 1] == np.uint64(i):
+                                cr_b[ncr - 1] = np.uint64(end)
+                            else:
+                                cr_a[ncr] = np.uint64(i)
+                                cr_b[ncr] = np.uint64(end)
+                                ncr += 1
+                            i = end
+                    for i in range(np.uint64(ib), np.uint64(b0)):
+                        nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                    if b0 > ib:
+                        if ncr > 0 and cr_b[ncr - 1] == np.uint64(ib):
+                            cr_b[ncr - 1] = np.uint64(b0)
+                        else:
+                            cr_a[ncr] = np.uint64(ib)
+                            cr_b[ncr] = np.uint64(b0)
+                            ncr += 1
             if nrow == 0:
                 break                         # the row-open sets only shrink: nothing can change
             for s in range(ncr):

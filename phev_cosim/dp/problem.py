@@ -32,6 +32,9 @@ INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
 ROW_CACHE = 8192             # single-state rows kept (about 30 kB each)
+#: SOC nodes per band of the pack's rise bound: a multiple of the level-set kernel's blocks of
+#: nodes (ddp.engines.numba_kernels.BW), so that no block straddles two bands
+RISE_BAND = 128
 #: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
 #: 3700 times the fuel that a kJ at the wheels could save, so that the DDP first misses as little
 #: wheel energy as it can and only then minimises fuel
@@ -135,10 +138,20 @@ def _pack_next(aux, soc, tab):
     return nxt, deliv, lo, hi
 
 
-def pack_rise_max(aux, tab) -> np.ndarray:
+def rise_band_extremes(tab, band: int) -> tuple[np.ndarray, ...]:
+    """Per band of ``band`` SOC nodes: the greatest and least ``V_oc``, the least ``R_dis`` and
+    ``R_ch`` (the corners :func:`pack_rise_max` reads)."""
+    n = tab.shape[0]
+    starts = np.arange(0, n, band)
+    return (np.maximum.reduceat(tab[:, 0], starts), np.minimum.reduceat(tab[:, 0], starts),
+            np.minimum.reduceat(tab[:, 1], starts), np.minimum.reduceat(tab[:, 2], starts))
+
+
+def pack_rise_max(aux, tab, band: int | None = None) -> np.ndarray:
     """An upper bound of ``SOC_next - SOC`` over every SOC node where the power is deliverable,
     per (engine-speed node, input) (the stage's ``rise2``, which lets the level-set kernel bound
-    a node's cost-to-go by the part of the next row it can reach).
+    a node's cost-to-go by the part of the next row it can reach); with ``band``, one per band of
+    ``band`` SOC nodes (a last axis of ``ceil(n_SOC / band)``), over that band's nodes only.
 
     For a given power the pack current is falling in ``V_oc`` for a discharge and rising for a
     charge, and rising in ``R`` for both (formulation §5), so its least value over the SOC nodes
@@ -148,13 +161,16 @@ def pack_rise_max(aux, tab) -> np.ndarray:
     widened by far more than the pack arithmetic's rounding.
     """
     P, drop = aux[..., 0], aux[..., 1]
-    voc, rdis, rch, dtq = tab[:, 0], tab[:, 1], tab[:, 2], float(tab[0, 3])
+    dtq = float(tab[0, 3])
+    vmax, vmin, rdis, rch = rise_band_extremes(tab, tab.shape[0] if band is None else band)
+    P, drop = P[..., None], drop[..., None]
     dis = P > 0
     with np.errstate(invalid="ignore"):
-        i_lo = pack_current(np.where(dis, voc.max(), voc.min()), np.where(dis, rdis.min(), rch.min()), P)
+        i_lo = pack_current(np.where(dis, vmax, vmin), np.where(dis, rdis, rch), P)
     rise = -np.where(np.isnan(i_lo), 0.0, i_lo) * dtq
     rise = np.where(drop > 0, np.minimum(rise, -drop), rise)
-    return rise + (1e-12 + 1e-9 * np.abs(rise))
+    rise = rise + (1e-12 + 1e-9 * np.abs(rise))
+    return rise[..., 0] if band is None else rise
 
 
 def inner_numpy(aux, soc, tab):
@@ -187,6 +203,8 @@ class PHEVProblem:
     """
 
     infeasible_cost = INFEASIBLE_COST
+    #: SOC nodes per band of the level-set stages' rise bound (set before the first stage to change it)
+    rise_band = RISE_BAND
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
                  variant: Variant | str = THESIS):
@@ -516,7 +534,6 @@ class PHEVProblem:
             "level1": m["speed_margin"] if lvl else None,
             "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(case, m["P_batt"].shape)),
             "aux": aux,
-            "rise2": self._rise_max(aux) if lvl else None,
         }
 
     def stage(self, k: int) -> Stage:
@@ -535,7 +552,9 @@ class PHEVProblem:
         return Stage(cost=c["cost"][i], feasible=c["feasible"][i], valid=self.input_valid,
                      next1=nxt[i], aux=c["aux"][i], next1_w=None if w is None else w[i],
                      level1=None if c["level1"] is None else c["level1"][i],
-                     rise2=None if c["rise2"] is None else c["rise2"][i])
+                     # per step: per band of SOC nodes, a chunk's would be hundreds of MB
+                     rise2=self._rise_max(c["aux"][i]) if self.level_set else None,
+                     rise2_band=self.rise_band if self.level_set else None)
 
     def stage_row(self, k: int, i1: int) -> Stage:
         """:meth:`stage` ``k`` at engine-speed node ``i1`` alone (arrays of one row, the same
@@ -549,22 +568,29 @@ class PHEVProblem:
         c = self._stage_fields(m, self.input_case[rows], self.input_valid[rows])
         nxt, w = c["next1_w"]
         return Stage(cost=c["cost"], feasible=c["feasible"], valid=self.input_valid[rows], next1=nxt, aux=c["aux"],
-                     next1_w=w, level1=c["level1"], rise2=c["rise2"])
+                     next1_w=w, level1=c["level1"], rise2=self._rise_max(c["aux"]) if self.level_set else None,
+                     rise2_band=self.rise_band if self.level_set else None)
 
     def inner_tables(self) -> np.ndarray:
         return pack_tables(self.params, self.inner_grid, self.dt)
 
     def _rise_max(self, aux: np.ndarray) -> np.ndarray:
-        """:func:`pack_rise_max` of a stage chunk, by its compiled twin where numba imports."""
+        """:func:`pack_rise_max` of one step, per band of :attr:`rise_band` SOC nodes, by its
+        compiled twin where numba imports."""
         tab = self._pack_tab
         if self._compiled_model is None:
-            return pack_rise_max(aux, tab)
+            return pack_rise_max(aux, tab, self.rise_band)
         from .stage_kernels import rise_max
         P = np.ascontiguousarray(aux[..., 0]).reshape(-1)
         drop = np.ascontiguousarray(aux[..., 1]).reshape(-1)
-        out = np.empty(P.shape)
-        rise_max(P, drop, tab[:, 0].max(), tab[:, 0].min(), tab[:, 1].min(), tab[:, 2].min(), float(tab[0, 3]), out)
-        return out.reshape(aux.shape[:-1])
+        ext = self._rise_extremes
+        out = np.empty((P.shape[0], ext[0].shape[0]))
+        rise_max(P, drop, *ext, float(tab[0, 3]), out)
+        return out.reshape(aux.shape[:-1] + (ext[0].shape[0],))
+
+    @cached_property
+    def _rise_extremes(self) -> tuple[np.ndarray, ...]:
+        return rise_band_extremes(self._pack_tab, self.rise_band)
 
     @cached_property
     def _pack_tab(self) -> np.ndarray:

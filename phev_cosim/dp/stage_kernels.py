@@ -17,16 +17,18 @@ from .pack_kernels import _current
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def rise_max(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
     """:func:`~phev_cosim.dp.problem.pack_rise_max` over flat arrays of the powers ``P`` and
-    forced drops ``drop``, given the pack table's extremes."""
+    forced drops ``drop``, given the pack table's extremes per band of SOC nodes (arrays, one
+    entry per band; ``out``: one row per power, one column per band)."""
     for i in numba.prange(P.shape[0]):
         p = P[i]
         dis = p > 0
-        c = _current(voc_max if dis else voc_min, rdis_min if dis else rch_min, p)
-        r = -(0.0 if c != c else c) * dtq
         d = drop[i]
-        if d > 0 and -d < r:
-            r = -d
-        out[i] = r + (1e-12 + 1e-9 * abs(r))
+        for b in range(voc_max.shape[0]):
+            c = _current(voc_max[b] if dis else voc_min[b], rdis_min[b] if dis else rch_min[b], p)
+            r = -(0.0 if c != c else c) * dtq
+            if d > 0 and -d < r:
+                r = -d
+            out[i, b] = r + (1e-12 + 1e-9 * abs(r))
 
 
 def _make_snap(parallel: bool):
