@@ -115,7 +115,7 @@ def test_banded_rise_bound_is_exact_and_prunes_more(params, udds):
         prob = RECOMMENDED.problem(params, udds.window(180, 240), MeshSpec(n_s=321, n_T=10))
         prob.rise_band = band
         return prob
-    whole = solve(make(10_000), store_all_c2g=True)
+    whole = solve(make(None), store_all_c2g=True)
     numpy = solve(make(64), engine="numpy", store_all_c2g=True)
     for band in (16, 64):
         banded = solve(make(band), store_all_c2g=True)
@@ -158,12 +158,12 @@ def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
     P = np.concatenate([rng.uniform(-6e4, 6e4, 4000), [0.0, 1e9, -1e9]])
     drop = np.where(rng.random(P.size) < 0.3, rng.uniform(0, 1e-3, P.size), 0.0)
     aux = np.stack([P, drop], axis=-1)
-    for band in (prob.rise_band, 7):
+    for band in (None, 128, 7):
         prob.__dict__.pop("_rise_extremes", None)
         prob.rise_band = band
         want = pack_rise_max(aux, tab, band)
         got = prob._rise_max(aux)
-        assert got.shape == (P.size, -(-len(tab) // band))
+        assert got.shape == ((P.size,) if band is None else (P.size, -(-len(tab) // band)))
         assert np.array_equal(got, want) and np.isnan(want).sum() == 0
     out = np.empty((P.size, 1))
     ext = [np.array([f(tab[:, c])]) for f, c in ((np.max, 0), (np.min, 0), (np.min, 1), (np.min, 2))]

@@ -240,7 +240,7 @@ def step_numba_level(stage, inner_grid, inner_level, tab, J_next, L_next, out_J,
     if local:
         # one band of all inner nodes, or the stage's bands of rise2_band nodes
         rise = np.ascontiguousarray(stage.rise2, dtype=np.float64)
-        rise, rband = (rise[:, :, None], n2) if rise.ndim == 2 else (rise, int(stage.rise2_band))
+        rise, rband = (np.ascontiguousarray(rise[:, :, None]), n2) if rise.ndim == 2 else (rise, int(stage.rise2_band))
     else:
         rise, rband = np.zeros((1, 1, 1)), n2
     floor2 = np.full(len(inner_grid), -np.inf) if floor2 is None else floor2

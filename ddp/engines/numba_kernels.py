@@ -311,8 +311,8 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
         out_evals[i1] = evals
 
 
-def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, local, floor2, low2, x2vals, tab, J_next, L_next,
-           uniform, x0, dx, nt, seed, use_seed, out_J, out_L, out_pol, out_evals):
+def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, local, floor2, low2, x2vals, tab,
+           J_next, L_next, uniform, x0, dx, nt, seed, use_seed, out_J, out_L, out_pol, out_evals):
     """One level-set backward step over all states (:mod:`ddp.interp`).
 
     ``inner_level(aux_u, x2vals, tab_t, lo, hi, out_x2n, out_ok, out_g)`` fills the next inner
@@ -337,6 +337,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     monotone between two nodes, and rounding is monotone); that bound, minus the row's margin, is
     taken per node on the runs the row bounds leave open, and a feasible node is evaluated only
     where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
+    ``rise`` is ``(n1, nu, nb)``: one bound per band of ``rband`` inner nodes (``nb = 1``, ``rband
+    = n2``: one for all), each node reading its band's; the runs are taken band by band.
 
     **A level floor** (``floor2``: per inner node, a lower bound of ``g`` under every input, -inf
     where there is none; ``low2``: a lower limit of the inner state whose shortfall ``low2 -
@@ -447,11 +449,12 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
             for s in range(nseg):
                 pa = seg_a[s]
                 pb = seg_b[s]
+                bnd_i = pa // rband                 # one division per run, not per piece
+                bend = (bnd_i + 1) * rband
                 while pa < pb:
                     # one piece of the run per band of the rise bound (one band without it)
-                    bnd_i = pa // rband
                     a0 = pa
-                    b0 = min(pb, (bnd_i + 1) * rband)
+                    b0 = min(pb, bend)
                     pa = b0
                     dh = rise[i1, u, bnd_i] if local else 0.0
                     lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
@@ -517,6 +520,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                             cr_a[ncr] = np.uint64(ib)
                             cr_b[ncr] = np.uint64(b0)
                             ncr += 1
+                    bnd_i += 1
+                    bend += rband
             if nrow == 0:
                 break                         # the row-open sets only shrink: nothing can change
             for s in range(ncr):

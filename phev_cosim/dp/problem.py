@@ -32,9 +32,6 @@ INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
 ROW_CACHE = 8192             # single-state rows kept (about 30 kB each)
-#: SOC nodes per band of the pack's rise bound: a multiple of the level-set kernel's blocks of
-#: nodes (ddp.engines.numba_kernels.BW), so that no block straddles two bands
-RISE_BAND = 128
 #: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
 #: 3700 times the fuel that a kJ at the wheels could save, so that the DDP first misses as little
 #: wheel energy as it can and only then minimises fuel
@@ -203,8 +200,11 @@ class PHEVProblem:
     """
 
     infeasible_cost = INFEASIBLE_COST
-    #: SOC nodes per band of the level-set stages' rise bound (set before the first stage to change it)
-    rise_band = RISE_BAND
+    #: the level-set stages' rise bound: one per band of this many SOC nodes, best a multiple of
+    #: the kernel's blocks of 32; None: one bound over all SOC nodes (set it before the first
+    #: stage). Bands of 128 made the kernel 0.84x on WLTC 3b at 1621 points, 1.01-1.04x on UDDS
+    #: (docs/benchmarks.md, speed round 11).
+    rise_band: int | None = 128
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
                  variant: Variant | str = THESIS):
@@ -575,8 +575,8 @@ class PHEVProblem:
         return pack_tables(self.params, self.inner_grid, self.dt)
 
     def _rise_max(self, aux: np.ndarray) -> np.ndarray:
-        """:func:`pack_rise_max` of one step, per band of :attr:`rise_band` SOC nodes, by its
-        compiled twin where numba imports."""
+        """:func:`pack_rise_max` of one step (per band of :attr:`rise_band` SOC nodes, if set),
+        by its compiled twin where numba imports."""
         tab = self._pack_tab
         if self._compiled_model is None:
             return pack_rise_max(aux, tab, self.rise_band)
@@ -586,11 +586,11 @@ class PHEVProblem:
         ext = self._rise_extremes
         out = np.empty((P.shape[0], ext[0].shape[0]))
         rise_max(P, drop, *ext, float(tab[0, 3]), out)
-        return out.reshape(aux.shape[:-1] + (ext[0].shape[0],))
+        return out.reshape(aux.shape[:-1]) if self.rise_band is None else out.reshape(aux.shape[:-1] + (-1,))
 
     @cached_property
     def _rise_extremes(self) -> tuple[np.ndarray, ...]:
-        return rise_band_extremes(self._pack_tab, self.rise_band)
+        return rise_band_extremes(self._pack_tab, self.rise_band or len(self._pack_tab))
 
     @cached_property
     def _pack_tab(self) -> np.ndarray:
