@@ -114,6 +114,13 @@ def _check(opts, s):
     jit = pair_kernels.pair_one(model.par, model.flags, model.tab, *args)
     for name, w, p, j in zip(FIELDS, want, py, jit):
         assert w == p and w == j, (name, s, w, p, j)
+    # blanked (a level-set stage's tables): the same where hard-feasible, else blank, start kept
+    blank = pair.pair_model(P, opts, 1.0, blank_infeasible=True)
+    got = pair.pair_step(blank.par, blank.flags, blank.tab, *args)
+    assert got == pair_kernels.pair_one(blank.par, blank.flags, blank.tab, *args)
+    hard = want[FIELDS.index("hard_feasible")]
+    expect = want if hard else (0.0, 0.0, 0.0, s[1], 0.0, False, False, want[FIELDS.index("start")])
+    assert tuple(got) == tuple(expect), (s, got, expect)
 
 
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -139,6 +146,52 @@ def test_pair_states_that_matter_are_covered():
         _check(opts, (OFF2ON, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         _check(opts, limited)
         _check(opts, infeasible)
+
+
+@pytest.mark.parametrize("variant", [v for v in ALL_VARIANTS if v.interpolation != "soc+omega"],
+                         ids=lambda v: v.name)
+def test_compiled_stage_fields_equal_numpys(variant):
+    """A stage chunk's fields (cost, feasibility, next engine-speed node, the pack's inputs) from
+    the compiled pass equal NumPy's, on the same tables; every variant, forced start drop on
+    and off."""
+    prob = PHEVProblem(P, CYCLES["us06"](), MeshSpec(n_s=41), variant)
+    tables, _ = prob._mechanical_unique(np.arange(prob.n_steps))
+    a = prob._stage_fields(tables, prob.input_case, prob.input_valid)
+    prob.__dict__["_compiled_model"] = None
+    b = prob._stage_fields(tables, prob.input_case, prob.input_valid)
+    assert np.array_equal(a["next1_w"][0], b["next1_w"][0]) and a["next1_w"][1] is b["next1_w"][1] is None
+    for name in ("cost", "feasible", "aux", "level1"):
+        assert (a[name] is b[name] is None) or (a[name].dtype == b[name].dtype and np.array_equal(a[name], b[name])), name
+    assert b["aux"][..., 1].any() == variant.forced_start_soc_drop
+
+
+def test_a_level_set_solve_does_not_read_blank_pairs():
+    """The premise of blank pairs: a level-set solve reads nothing of a pair that is not
+    feasible. Random costs, powers, next nodes, levels and rise bounds there give the same
+    cost-to-go, levels and policy, to the bit, in both engines."""
+    from ddp import solve
+
+    class Scrambled(PHEVProblem):
+        def stage(self, k):
+            st = super().stage(k)
+            rng = np.random.default_rng(k)
+            off = ~st.feasible
+            scr = lambda a, lo, hi: np.where(off.reshape(off.shape + (1,) * (a.ndim - 2)),  # noqa: E731
+                                              rng.uniform(lo, hi, a.shape), a)
+            return type(st)(cost=scr(st.cost, 0.0, 5.0), feasible=st.feasible, valid=st.valid,
+                            next1=np.where(off, rng.integers(0, len(self.outer_grid), off.shape), st.next1),
+                            aux=scr(st.aux, -3e4, 3e4).clip(min=np.where(np.arange(2) == 1, 0.0, -np.inf)),
+                            next1_w=st.next1_w, level1=scr(st.level1, -1.0, 1.0), rise2=scr(st.rise2, -0.01, 0.01),
+                            rise2_band=st.rise2_band)
+
+    cyc = load_cycle("udds").window(0, 120)
+    for variant in (RECOMMENDED, VARIANTS["interp"]):
+        base = solve(PHEVProblem(P, cyc, MeshSpec(n_s=61), variant), engine="numba", store_all_c2g=True)
+        assert (~PHEVProblem(P, cyc, MeshSpec(n_s=61), variant).stage(30).feasible).mean() > 0.3   # blank pairs abound
+        for engine in ("numba", "numpy"):
+            s = solve(Scrambled(P, cyc, MeshSpec(n_s=61), variant), engine=engine, store_all_c2g=True)
+            for name in ("c2g", "policy", "level"):
+                assert np.array_equal(getattr(s, name), getattr(base, name)), (variant.name, engine, name)
 
 
 def test_look_ups_equal_the_maps_rules():

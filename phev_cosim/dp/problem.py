@@ -397,7 +397,7 @@ class PHEVProblem:
             from . import pair_kernels  # noqa: F401 - only whether numba imports
         except ImportError:             # no numba
             return None
-        return pair_model(self.params, self.options, self.dt)
+        return pair_model(self.params, self.options, self.dt, blank_infeasible=self.level_set)
 
     def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy
@@ -434,7 +434,20 @@ class PHEVProblem:
                 out[name][:, rows, cols] = np.broadcast_to(getattr(m, name), blk)
             for name in signals:
                 out[name][:, rows, cols] = np.broadcast_to(m.signals[name], blk)
+        if self.level_set:
+            self._blank(out, w_on, with_off)
         return out
+
+    @staticmethod
+    def _blank(out: dict[str, np.ndarray], w_on, with_off: bool) -> None:
+        """A level-set table's pairs that are not hard-feasible, blank (formulation §7, "Blank
+        pairs"; the compiled model gives them so, :func:`~phev_cosim.model.pair.pair_model`)."""
+        off = ~out["hard_feasible"]
+        w0 = np.concatenate([[0.0] if with_off else [], [] if w_on is None else np.reshape(w_on, -1)])
+        for name in ("P_batt", "fuel_g", "miss_J", "speed_margin"):
+            out[name][off] = 0.0
+        out["omega_ce_next"][:] = np.where(off, w0[None, :, None], out["omega_ce_next"])
+        out["feasible"][off] = False
 
     def _mechanical_unique(self, ks: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """The SOC-free tables of the distinct steps among ``ks`` (:meth:`mechanical_blocks` on the
@@ -525,8 +538,10 @@ class PHEVProblem:
     def _stage_fields(self, m: dict[str, np.ndarray], case: np.ndarray, valid: np.ndarray) -> dict:
         """A stage's fields from the SOC-free tables ``m`` (any leading shape ending in the
         engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
-        drop = self.forced_drop(m["start"])
         lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
+        if self._compiled_model is not None and self.interpolation != "soc+omega" and m["P_batt"].ndim == 3:
+            return self._compiled_fields(m, valid, lvl)
+        drop = self.forced_drop(m["start"])
         aux = np.stack([m["P_batt"], drop], axis=-1)
         return {
             "cost": self.step_cost(m["fuel_g"], m["miss_J"]),
@@ -535,6 +550,21 @@ class PHEVProblem:
             "next1_w": self.outer_next(m["omega_ce_next"], np.broadcast_to(case, m["P_batt"].shape)),
             "aux": aux,
         }
+
+    def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool) -> dict:
+        """:meth:`_stage_fields` of a stage chunk (``(steps, rows, n_inputs)``) by its compiled
+        twin, one pass instead of NumPy's several (the same numbers, ``tests/test_twins.py``)."""
+        from .stage_kernels import stage_fields
+        P = m["P_batt"]
+        g = self.outer_grid
+        cost, next1 = np.empty(P.shape), np.empty(P.shape, np.int64)
+        feas, aux = np.empty(P.shape, bool), np.empty(P.shape + (2,))
+        stage_fields(m["fuel_g"], m["miss_J"], P, m["start"], m["hard_feasible"] if lvl else m["feasible"],
+                     np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
+                     TRACE_MISS_COST, self.d_soc if self.options.forced_start_soc_drop else 0.0, g.values,
+                     bool(g.uniform), float(g.x0), float(g.dx) if g.dx else 1.0, cost, feas, next1, aux)
+        return {"cost": cost, "feasible": feas, "level1": m["speed_margin"] if lvl else None,
+                "next1_w": (next1, None), "aux": aux}
 
     def stage(self, k: int) -> Stage:
         # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical

@@ -24,7 +24,8 @@ def rise_max(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
         dis = p > 0
         d = drop[i]
         for b in range(voc_max.shape[0]):
-            c = _current(voc_max[b] if dis else voc_min[b], rdis_min[b] if dis else rch_min[b], p)
+            # no power, no current (exactly: 2 * 0 / (V + sqrt(V^2))); a blank pair has none
+            c = 0.0 if p == 0.0 else _current(voc_max[b] if dis else voc_min[b], rdis_min[b] if dis else rch_min[b], p)
             r = -(0.0 if c != c else c) * dtq
             if d > 0 and -d < r:
                 r = -d
@@ -55,3 +56,30 @@ def _make_snap(parallel: bool):
 snap_many = _make_snap(True)
 #: for a policy's one row: starting the threads costs more than the loop (measured: 35 us a call)
 snap_row = _make_snap(False)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def stage_fields(fuel_g, miss_J, P, start, feas_src, valid, w_next, g2g, miss_cost, drop_soc,
+                 values, uniform, x0, dx, cost, feas, next1, aux):
+    """:meth:`~phev_cosim.dp.problem.PHEVProblem._stage_fields` in one pass, for arrays of shape
+    ``(steps, rows, n_inputs)`` (``valid``: ``(rows, n_inputs)``): the step cost, the feasibility,
+    the next engine-speed node (:meth:`ddp.Grid.snap`) and the pack's inputs (the power and the
+    forced start drop ``drop_soc``, 0 where there is none), the same numbers as the NumPy passes."""
+    n_t, rows, nu = P.shape
+    n = values.shape[0]
+    for q in numba.prange(n_t * rows):
+        t = q // rows
+        r = q - t * rows
+        for u in range(nu):
+            cost[t, r, u] = fuel_g[t, r, u] * g2g + miss_cost * miss_J[t, r, u]
+            feas[t, r, u] = feas_src[t, r, u] and valid[r, u]
+            x = w_next[t, r, u]
+            if n == 1:
+                next1[t, r, u] = 0
+            elif uniform:
+                s = math.floor((x - x0) / dx + 0.5)
+                next1[t, r, u] = 0 if not (s > 0) else (n - 1 if s > n - 1 else int(s))
+            else:
+                next1[t, r, u] = snap_sorted(values, x)
+            aux[t, r, u, 0] = P[t, r, u]
+            aux[t, r, u, 1] = drop_soc if start[t, r, u] else 0.0

@@ -30,7 +30,7 @@ _LOOKUP_CODE = {"nearest": 0, "matlab_star": 1, "linear": 2}
  _M2_TMIN, _M2_TMAX, _M2_PMIN, _M2_PMAX, _M2_PMIN_TOL, _M2_PMAX_TOL,
  _B_PMIN, _B_PMAX, _E_WMIN, _E_WMAX, _E_WRANGE, _E_TMAX, _EFF_OUT, _FUEL_OUT, _N_PAR) = range(48)
 # switches (``PairModel.flags``)
-_F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _N_FLAGS = range(8)
+_F_LOOKUP, _F_MID_V, _F_MID_W, _F_STEER, _F_TRACE, _F_KE, _F_SAT_STOP, _F_BLANK, _N_FLAGS = range(9)
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,10 +68,15 @@ def _pack(poly, maps: tuple[Map2D, ...]) -> np.ndarray:
     return np.concatenate([head] + parts)
 
 
-def pair_model(p: Params, opts, dt: float) -> PairModel:
+def pair_model(p: Params, opts, dt: float, blank_infeasible: bool = False) -> PairModel:
     """The scalar model's inputs for vehicle ``p``, model switches ``opts`` (a
     :class:`~phev_cosim.model.powertrain.ModelOptions`) and step ``dt``. Each constant is the
-    expression the array model evaluates on Python floats, so that both round alike."""
+    expression the array model evaluates on Python floats, so that both round alike.
+
+    With ``blank_infeasible`` a pair that is not hard-feasible is given blank (no battery power,
+    fuel or trace miss, its start speed as the next engine speed, a margin of 0, infeasible; its
+    ``start`` kept), and one that M/G1 or the engine rules out is not evaluated past them: what a
+    level-set stage table holds (formulation §7, "Blank pairs")."""
     veh, t, e, m1, m2, b = p.vehicle, p.transmission, p.engine, p.mg1, p.mg2, p.battery
     par = np.zeros(_N_PAR)
     R, S = t.R, t.S
@@ -99,6 +104,7 @@ def pair_model(p: Params, opts, dt: float) -> PairModel:
     flags[_F_MID_V], flags[_F_MID_W] = opts.mid_step_speed, opts.mid_step_engine_speed
     flags[_F_STEER], flags[_F_TRACE] = opts.steer, opts.trace_miss
     flags[_F_KE], flags[_F_SAT_STOP] = opts.standstill_ke_rule, opts.mg2_saturation_in_stop
+    flags[_F_BLANK] = blank_infeasible
     return PairModel(par, flags, _pack(e.max_torque_polynomial, (m1.efficiency_map, m2.efficiency_map,
                                                                   e.fuel_rate_map)))
 
@@ -345,8 +351,44 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel,
         T_mg2 = top
     diff = T_mg2 - T_star
     T_miss = K * (-diff if diff < 0 else 0.0)
-    # electric powers (thesis 2.2, 2.6; formulation §5)
+    # the step's end (formulation §7)
+    if case == OFF2ON:
+        w_next = par[_WREV]
+    elif on:
+        w_next = w_target if steered else w0 + omega_ce_dot * dt
+    else:
+        w_next = 0.0
+    omega_r2_next = rd[_RD_WR2NEXT]
+    if mid_v or mid_w:
+        omega_s1_next = (RpS * w_next - R * omega_r2_next) / S
+    else:
+        omega_s1_next = omega_s1 + omega_s1_dot * dt
+    # the constraints at the instant that M/G1 and the engine alone decide (formulation §6), before
+    # the look-ups: a pair they rule out is blank where blanking is on
     P1 = T_mg1 * omega_s1
+    v_mg1_torque = T_mg1 < par[_M1_TMIN] or T_mg1 > par[_M1_TMAX]
+    v_mg1_power = P1 < par[_M1_PMIN] or P1 > par[_M1_PMAX]
+    v_mg1_speed = omega_s1 < par[_M1_SMIN] or omega_s1 > par[_M1_SMAX]
+    if pw != pw:
+        pw = polyval(tab, w)
+    v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > pw)
+    v_engine_speed = (on or case == ON2OFF) and (w < par[_E_WMIN] or w > par[_E_WMAX])
+    if mid_w:       # the limits at both ends of a step booked at mid-step (formulation §7)
+        if pw0 != pw0:
+            pw0 = polyval(tab, w0)
+        if not (steered and pwt == pwt):
+            pwt = polyval(tab, w_next)           # a steered step's end is its target
+        v_engine_torque = v_engine_torque or (on and (T_e > pw0 or T_e > pwt))
+        omega_s1_0 = (RpS * w0 - R * rd[_RD_WR2_0]) / S
+        v_engine_speed = (on or case == ON2OFF) and (w0 < par[_E_WMIN] or w0 > par[_E_WMAX])
+        v_mg1_speed = v_mg1_speed or omega_s1_0 < par[_M1_SMIN] or omega_s1_0 > par[_M1_SMAX]
+        for w1 in (omega_s1_0, omega_s1_next):
+            P1w = T_mg1 * w1
+            v_mg1_power = v_mg1_power or P1w < par[_M1_PMIN] or P1w > par[_M1_PMAX]
+    blank = flags[_F_BLANK] != 0
+    if blank and (v_mg1_torque or v_mg1_power or v_mg1_speed or v_engine_torque or v_engine_speed):
+        return 0.0, 0.0, 0.0, w0, 0.0, False, False, case == OFF2ON
+    # electric powers (thesis 2.2, 2.6; formulation §5)
     if i1 < 0:
         i1, wi1, in1 = speed_axis(tab, MG1, omega_s1, rule)
     eta1, _ = lookup_at(tab, MG1, i1, wi1, in1, T_mg1, rule, par[_EFF_OUT])
@@ -372,31 +414,11 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel,
         short = T_star - T_mg2
         T_miss = K * (short if short > 0 else 0.0)
     P_miss = T_miss * omega_r2 / K
-    # the constraints at the instant (formulation §6)
-    v_mg1_torque = T_mg1 < par[_M1_TMIN] or T_mg1 > par[_M1_TMAX]
-    v_mg1_power = P1 < par[_M1_PMIN] or P1 > par[_M1_PMAX]
-    v_mg1_speed = omega_s1 < par[_M1_SMIN] or omega_s1 > par[_M1_SMAX]
     v_mg2 = (T_mg2 < par[_M2_TMIN] or T_mg2 > par[_M2_TMAX]
              or P2 < par[_M2_PMIN_TOL] or P2 > par[_M2_PMAX_TOL])
-    if pw != pw:
-        pw = polyval(tab, w)
-    v_engine_torque = on and (T_e < 0 or T_e > par[_E_TMAX] or T_e > pw)
-    v_engine_speed = (on or case == ON2OFF) and (w < par[_E_WMIN] or w > par[_E_WMAX])
     fin = math.isfinite
     v_nonfinite = not (fin(F) and fin(T_mg1) and fin(T_mg2) and fin(omega_ce_dot) and fin(omega_s1_dot)
                        and fin(P_batt) and fin(fuel))
-    # the step's end (formulation §7)
-    if case == OFF2ON:
-        w_next = par[_WREV]
-    elif on:
-        w_next = w_target if steered else w0 + omega_ce_dot * dt
-    else:
-        w_next = 0.0
-    omega_r2_next = rd[_RD_WR2NEXT]
-    if mid_v or mid_w:
-        omega_s1_next = (RpS * w_next - R * omega_r2_next) / S
-    else:
-        omega_s1_next = omega_s1 + omega_s1_dot * dt
     if flags[_F_KE] != 0 and v == 0 and (case == OFF2OFF or case == OFF2ON):
         # the standstill rule (formulation §6, artefact 2): twice the kinetic energy at step end
         ke_e = par[_KE_REV] if case == OFF2ON else par[_HALF_IE] * (w_next * w_next)
@@ -404,18 +426,6 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel,
               + par[_HALF_IP2] * (omega_r2_next * omega_r2_next))
         P_batt = 2.0 / dt * ke
     v_batt = case != OFF2ON and (P_batt < par[_B_PMIN] or P_batt > par[_B_PMAX])
-    if mid_w:       # the limits at both ends of a step booked at mid-step (formulation §7)
-        if pw0 != pw0:
-            pw0 = polyval(tab, w0)
-        if not (steered and pwt == pwt):
-            pwt = polyval(tab, w_next)           # a steered step's end is its target
-        v_engine_torque = v_engine_torque or (on and (T_e > pw0 or T_e > pwt))
-        omega_s1_0 = (RpS * w0 - R * rd[_RD_WR2_0]) / S
-        v_engine_speed = (on or case == ON2OFF) and (w0 < par[_E_WMIN] or w0 > par[_E_WMAX])
-        v_mg1_speed = v_mg1_speed or omega_s1_0 < par[_M1_SMIN] or omega_s1_0 > par[_M1_SMAX]
-        for w1 in (omega_s1_0, omega_s1_next):
-            P1w = T_mg1 * w1
-            v_mg1_power = v_mg1_power or P1w < par[_M1_PMIN] or P1w > par[_M1_PMAX]
     hard = not (v_mg1_torque or v_mg1_power or v_mg1_speed or v_mg2 or v_batt or v_engine_torque
                 or v_engine_speed)
     margin = _max(par[_M1_SMIN] - omega_s1_next, omega_s1_next - par[_M1_SMAX]) / par[_M1_SRANGE]
@@ -428,6 +438,8 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel,
     feasible = not (v_mg1_torque or v_mg1_power or v_mg1_speed or v_mg2 or v_batt or v_engine_torque
                     or v_engine_speed or v_nonfinite)
     hard = hard and not v_nonfinite and math.isfinite(margin)
+    if blank and not hard:
+        return 0.0, 0.0, 0.0, w0, 0.0, False, False, case == OFF2ON
     return ((0.0 if bad else P_batt), (fuel if math.isfinite(fuel) else 0.0) * dt,
             (P_miss if math.isfinite(P_miss) else 0.0) * dt, (w0 if bad else w_next),
             (margin if math.isfinite(margin) else 0.0), feasible, hard, case == OFF2ON)
