@@ -84,7 +84,9 @@ def test_split_runs_keep_the_runs_after_them(problem, seed):
 class RoughLocal(RoughLevel):
     """:class:`RoughLevel` over more steps with the pack's rise bound (so that the level-set
     kernel's local bound, its block bound and its guess from the step after all run) and a
-    terminal cost that is infinite at some inner nodes (cells with an infinite lower node)."""
+    terminal cost that is infinite at some inner nodes (cells with an infinite lower node); from
+    seed 3 on with the SOC limits' level floor too, so that the block bound's blocks start at
+    the first node the limits let be feasible and end at the last (not multiples of its width)."""
 
     def __init__(self, seed: int):
         super().__init__(seed, n2=301, n_steps=5)
@@ -92,6 +94,9 @@ class RoughLocal(RoughLevel):
         self.term[rng.random(len(self.term)) < 0.05] = np.inf
         # one bound of all inner nodes, one per band of 7 (across the kernel's blocks) or of 64
         self.band = (None, 7, 64)[seed % 3]
+        if seed >= 3:
+            x = self.inner_grid.values
+            self.inner_level_floor = lambda: np.maximum(self.lo - x, x - self.hi)
 
     def stage(self, k: int) -> Stage:
         s = super().stage(k)

@@ -152,11 +152,11 @@ def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL,
     return n0 + n1p
 
 
-def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, n2):
+def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol):
     """The level-set kernel's block table of outer node ``i1``: one row per (next outer row,
-    shift) its phase-0 inputs of the local bound can use, every entry not yet built (NaN); the
-    row of (row ``r``, shift ``K``) is ``rowslot[r] * nK + K - kmin``. Returns ``(tbl, rowslot,
-    kmin, nK)``."""
+    shift) its phase-0 inputs of the local bound can use, one column per block (``ncol``), every
+    entry not yet built (NaN); the row of (row ``r``, shift ``K``) is ``rowslot[r] * nK + K -
+    kmin``. Returns ``(tbl, rowslot, kmin, nK)``."""
     nu = phase.shape[0]
     kmin = 1 << 40
     kmax = -(1 << 40)
@@ -174,7 +174,7 @@ def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, n2
                     rowslot[next1[i1, u]] = nr_used
                     nr_used += 1
     nK = kmax - kmin + 2 if nr_used > 0 else 0
-    return np.full((nr_used * nK, (n2 + BW - 1) // BW), np.nan), rowslot, kmin, nK
+    return np.full((nr_used * nK, ncol), np.nan), rowslot, kmin, nK
 
 
 def _rebuild_runs(rm, seg_a, seg_b, nseg, out_a, out_b):
@@ -347,13 +347,16 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     below that cannot change; at it, only by a tie with a lower input index, so an input above
     its arg-min skips it.
 
-    **A block bound** (with the local bound). The inner nodes fall into blocks of ``BW``. For
+    **A block bound** (with the local bound). The inner nodes from the first to the last whose
+    level floor is at most 0 fall into blocks of ``BW`` from the first (the nodes beyond, which no
+    input makes feasible, are visited one by one). For
     an input whose local bound reads the next row at shift ``K + tK`` (``0 <= tK < 1``), every
     node ``i`` of a block has ``bound(i) - best(i) >= (1 - tK) T[K] + tK T[K + 1]``, less the
-    margins, where ``T[K]`` is the least ``pJ[i + K] - best(i)`` over the block (``pJ``: the
-    row's running minimum; the interpolant is at least the line between the running minima where
-    the cell's lower node is finite). Where that is above 0 no node of the block can change and
-    none is visited. ``T`` is built per (next row, shift, block) at its first use by an outer node;
+    margins, where ``T[K]`` is the least ``pJ[i + K] - best(i)`` over the block's nodes whose
+    node ``i + K`` is in the row (``pJ``: the row's running minimum; the interpolant is at least
+    the line between the running minima where the cell's lower node is finite). Where that is
+    above 0 no node of the block can change and none is visited; a block cut by a run's end or
+    the row's edge is bounded by the same entry (a least value over more nodes). ``T`` is built per (next row, shift, block) at its first use by an outer node;
     the best only falls, so an entry built earlier stays a lower bound. A block with an infeasible
     node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always visited).
 
@@ -391,6 +394,16 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     emesh = 0.0
     for i in range(n2):
         emesh = max(emesh, (x2vals[i] - x0) * inv_dx - i)
+    # the block bound's nodes: from the first to the last inner node whose level floor lets an
+    # input make it feasible (beyond them, e.g. a mesh's buffer nodes past a limit, every node is
+    # infeasible under every input, which would keep every block it shares open)
+    f0 = 0
+    while f0 < n2 and floor2[f0] > 0.0:
+        f0 += 1
+    f1 = n2
+    while f1 > f0 and floor2[f1 - 1] > 0.0:
+        f1 -= 1
+    ncol = (f1 - f0 + BW - 1) // BW
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
@@ -422,7 +435,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
         one = np.uint64(1)
         un2 = np.uint64(n2)
         covered = n2                             # nodes in the runs seg_a/seg_b
-        tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, n2)
+        tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol)
         if use_seed:
             evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
                                 uniform, x0, dx, x2n, ok, g, jj, tw, bl, bj, arg)
@@ -482,22 +495,35 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                         off = np.uint64(row + K)
                         i = ia
                         while i < ib:
-                            blo = (i // BW) * BW
-                            end = min(blo + BW, ib)
-                            if i == blo and end == blo + BW:
-                                # a whole block: its table bound first (see the docstring)
-                                t0 = tbl[s0, i // BW]
+                            # the block of node i: one of BW nodes from f0 on, or a run of nodes
+                            # that no input makes feasible below f0 or from f1 on (no table)
+                            if i < f0:
+                                blo, bhi, col = 0, f0, -1
+                            elif i < f1:
+                                col = (i - f0) // BW
+                                blo = f0 + col * BW
+                                bhi = min(blo + BW, f1)
+                            else:
+                                blo, bhi, col = f1, n2, -1
+                            end = min(bhi, ib)
+                            if col >= 0:
+                                # the block's table bound first (see the docstring); an entry of
+                                # shift K covers the block's nodes whose shifted node is in the
+                                # row, a superset of any piece of the block this loop takes
+                                t0 = tbl[s0, col]
                                 if t0 != t0:
-                                    t0 = _block_min(J_next, pJ, bj, bl, row + K, blo, BW)
-                                    tbl[s0, i // BW] = t0
-                                t1 = tbl[s0 + 1, i // BW]
+                                    lo0 = max(blo, -K)
+                                    t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)
+                                    tbl[s0, col] = t0
+                                t1 = tbl[s0 + 1, col]
                                 if t1 != t1:
-                                    t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, blo, BW)
-                                    tbl[s0 + 1, i // BW] = t1
+                                    lo1 = max(blo, -K - 1)
+                                    t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
+                                    tbl[s0 + 1, col] = t1
                                 lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
                                     10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
                                 if lbv > 0.0:
-                                    nrow += BW
+                                    nrow += end - i
                                     i = end
                                     continue
                             for ii in range(np.uint64(i), np.uint64(end)):
