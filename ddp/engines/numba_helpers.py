@@ -96,34 +96,21 @@ def _below_py(xh, x0, inv_dx, n2, J, pJ, row, mar):
 def _block_min_py(J, pJ, bj, bl, q0, lo, w):
     """The level-set kernel's block table entry: the least ``pJ[q0 + i] - bj[i]`` over the block's
     nodes ``lo..lo+w-1``, or -inf if any of them is infeasible (``bl > 0``) or has an infinite
-    ``J[q0 + i]`` (where the interpolant is not above the line between the running minima).
-    Branch-free, in four running minima: one chain of compare-and-select bounded a single
-    minimum's loop by its latency (a NaN term, ``inf - inf``, is never taken, in any order)."""
-    v0 = np.inf
-    v1 = np.inf
-    v2 = np.inf
-    v3 = np.inf
-    end4 = lo + (w // 4) * 4
-    for i in range(lo, end4, 4):
-        d0 = _block_term(J, pJ, bj, bl, q0, i)
-        d1 = _block_term(J, pJ, bj, bl, q0, i + 1)
-        d2 = _block_term(J, pJ, bj, bl, q0, i + 2)
-        d3 = _block_term(J, pJ, bj, bl, q0, i + 3)
-        v0 = d0 if d0 < v0 else v0
-        v1 = d1 if d1 < v1 else v1
-        v2 = d2 if d2 < v2 else v2
-        v3 = d3 if d3 < v3 else v3
-    for i in range(end4, lo + w):
-        d0 = _block_term(J, pJ, bj, bl, q0, i)
-        v0 = d0 if d0 < v0 else v0
-    v0 = v1 if v1 < v0 else v0
-    v2 = v3 if v3 < v2 else v2
-    return v2 if v2 < v0 else v0
+    ``J[q0 + i]`` (where the interpolant is not above the line between the running minima); ``q0
+    + lo >= 0``. Branch-free over unsigned indices: with signed ones, numba's test for a negative
+    index (counted from the end) stayed in the loop, which then took 2.5x as long (measured,
+    docs/benchmarks.md, speed round 12). A NaN term, ``inf - inf``, is never taken."""
+    v = np.inf
+    q = np.uint64(q0 + lo)
+    i = np.uint64(lo)
+    for k in range(np.uint64(w)):
+        d = _block_term(J, pJ, bj, bl, q + k, i + k)
+        v = d if d < v else v
+    return v
 
 
-def _block_term_py(J, pJ, bj, bl, q0, i):
-    """One node's term of :func:`_block_min_py`."""
-    q = q0 + i
+def _block_term_py(J, pJ, bj, bl, q, i):
+    """One node's term of :func:`_block_min_py`: node ``i`` against the next row's node ``q``."""
     d = pJ[q] - bj[i]
     return -np.inf if (bl[i] > 0.0) | (J[q] == np.inf) else d
 

@@ -347,9 +347,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     below that cannot change; at it, only by a tie with a lower input index, so an input above
     its arg-min skips it.
 
-    **A block bound** (with the local bound). The inner nodes from the first to the last whose
-    level floor is at most 0 fall into blocks of ``BW`` from the first (the nodes beyond, which no
-    input makes feasible, are visited one by one). For
+    **A block bound** (with the local bound). The inner nodes fall into blocks of ``BW``, less
+    the nodes before the first and after the last whose level floor is at most 0: no input makes
+    those feasible, and they are visited one by one. For
     an input whose local bound reads the next row at shift ``K + tK`` (``0 <= tK < 1``), every
     node ``i`` of a block has ``bound(i) - best(i) >= (1 - tK) T[K] + tK T[K + 1]``, less the
     margins, where ``T[K]`` is the least ``pJ[i + K] - best(i)`` over the block's nodes whose
@@ -403,7 +403,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     f1 = n2
     while f1 > f0 and floor2[f1 - 1] > 0.0:
         f1 -= 1
-    ncol = (f1 - f0 + BW - 1) // BW
+    ncol = (n2 + BW - 1) // BW
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
@@ -495,14 +495,15 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                         off = np.uint64(row + K)
                         i = ia
                         while i < ib:
-                            # the block of node i: one of BW nodes from f0 on, or a run of nodes
-                            # that no input makes feasible below f0 or from f1 on (no table)
+                            # the block of node i: the nodes of its BW-block within f0..f1-1, or
+                            # a run of nodes that no input makes feasible below f0 or from f1 on
+                            # (no table)
                             if i < f0:
                                 blo, bhi, col = 0, f0, -1
                             elif i < f1:
-                                col = (i - f0) // BW
-                                blo = f0 + col * BW
-                                bhi = min(blo + BW, f1)
+                                col = i // BW
+                                blo = max(col * BW, f0)
+                                bhi = min(col * BW + BW, f1)
                             else:
                                 blo, bhi, col = f1, n2, -1
                             end = min(bhi, ib)
