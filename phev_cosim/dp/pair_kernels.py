@@ -41,7 +41,7 @@ def _borrowed(typingctx, arr):
     return arr(arr), codegen
 
 
-for _fn in (pair._div, pair._max, pair.polyval, pair._axis, pair.speed_axis, pair.lookup_at, pair.lookup,
+for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed_axis, pair.lookup_at, pair.lookup,
             pair.electric, pair.booked_engine_speed, pair.fuel_rate, pair.road_step, pair.pair_step_road,
             pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy")(_fn)

@@ -129,12 +129,18 @@ def _max(a: float, b: float) -> float:
     return a if a >= b else b
 
 
+def _at(tab: np.ndarray, i) -> float:
+    """``tab[i]`` for an index known to be >= 0: compiled, an unsigned index leaves out numba's
+    test for a negative one (counted from the end), which kept the look-ups' loads slow."""
+    return tab[np.uint64(i)]
+
+
 def polyval(tab: np.ndarray, x: float) -> float:
     """The maximum-torque polynomial at ``x`` by Horner's rule from 0.0, as ``powertrain._polyval``."""
     r = 0.0
-    o = int(tab[0])
-    for i in range(o, o + int(tab[1])):
-        r = r * x + tab[i]
+    o = int(_at(tab, 0))
+    for i in range(o, o + int(_at(tab, 1))):
+        r = r * x + _at(tab, i)
     return r
 
 
@@ -144,7 +150,7 @@ def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, fl
     """Where ``x`` falls on the axis ``tab[o:o+n]``: ``(index, weight, inside)``. Nearest
     (``maps.nearest_index``: ties upward) and MATLAB star (``maps.star_index``) give the node, linear
     (``maps._bracket``) the lower node and the weight of the upper one."""
-    a0, an = tab[o], tab[o + n - 1]
+    a0, an = _at(tab, o), _at(tab, o + n - 1)
     inside = (x >= a0) and (x <= an)
     if rule == 1:
         u = 1.0 + (x - a0) / (an - a0) * (n - 1)
@@ -161,16 +167,16 @@ def _axis(tab: np.ndarray, o: int, n: int, x: float, rule: int) -> tuple[int, fl
         lo = n
     while lo < hi:
         mid = (lo + hi) >> 1
-        am = tab[o + mid]
+        am = _at(tab, o + mid)
         if am < xc or (right and am == xc):
             lo = mid + 1
         else:
             hi = mid
     if right:
         i = min(max(lo - 1, 0), n - 2)
-        return i, (xc - tab[o + i]) / (tab[o + i + 1] - tab[o + i]), inside
+        return i, (xc - _at(tab, o + i)) / (_at(tab, o + i + 1) - _at(tab, o + i)), inside
     i = min(max(lo, 1), n - 1)
-    lower = (x - tab[o + i - 1]) < (tab[o + i] - x)
+    lower = (x - _at(tab, o + i - 1)) < (_at(tab, o + i) - x)
     return i - (1 if lower else 0), 0.0, inside
 
 
@@ -186,23 +192,23 @@ def speed_axis(tab: np.ndarray, k: int, speed: float, rule: int) -> tuple[int, f
     """Where ``speed`` falls on map ``k``'s speed axis (:func:`_axis`): what :func:`lookup_at`
     takes, so that the look-ups of many torques at one speed search the axis once."""
     h = 2 + _MAP * k
-    return _axis(tab, int(tab[h]), int(tab[h + 1]), speed, rule)
+    return _axis(tab, int(_at(tab, h)), int(_at(tab, h + 1)), speed, rule)
 
 
 def lookup_at(tab: np.ndarray, k: int, i: int, wi: float, a: bool, torque: float, rule: int,
               outside: float) -> tuple[float, bool]:
     """:func:`lookup` of map ``k`` at the speed-axis place ``(i, wi, a)`` of :func:`speed_axis`."""
     h = 2 + _MAP * k
-    to, nt = int(tab[h + 2]), int(tab[h + 3])
+    to, nt = int(_at(tab, h + 2)), int(_at(tab, h + 3))
     zo = to + nt
     j, wj, b = _axis(tab, to, nt, torque, rule)
     if rule == 2:
         r0, r1 = zo + i * nt + j, zo + (i + 1) * nt + j
-        val = ((1 - wi) * ((1 - wj) * tab[r0] + wj * tab[r0 + 1])
-               + wi * ((1 - wj) * tab[r1] + wj * tab[r1 + 1]))
+        val = ((1 - wi) * ((1 - wj) * _at(tab, r0) + wj * _at(tab, r0 + 1))
+               + wi * ((1 - wj) * _at(tab, r1) + wj * _at(tab, r1 + 1)))
         return val, a and b
     if a and b:
-        return tab[zo + i * nt + j], True
+        return _at(tab, zo + i * nt + j), True
     return outside, False
 
 
