@@ -141,41 +141,50 @@ _ONES = np.ones(1)
 LEVEL16_ZERO, LEVEL16_INF = 32767, 65535
 
 
+def _encode_row_py(v, n2, r, out, sn, sp):
+    """The level16 coding of outer row ``r`` of one step (see the module docstring). Branch-free
+    selects over unsigned indices, so that the compiled loops vectorise (with signed indices and
+    branches it took 6 ns a value; docs/benchmarks.md, speed round 12)."""
+    lo, hi = 0.0, 0.0
+    i0 = np.uint64(r * n2)
+    i1 = i0 + np.uint64(n2)
+    for i in range(i0, i1):
+        x = v[i]
+        lo = x if x < lo else lo                       # NaN is not stored; -inf counts
+        hi = x if (x > hi) & (x < np.inf) else hi
+    a = -lo / LEVEL16_ZERO if lo < 0 else 1.0
+    b = hi / (65534 - LEVEL16_ZERO) if hi > 0 else 1.0
+    sn[r], sp[r] = a, b
+    ia, ib = 1.0 / a, 1.0 / b
+    for i in range(i0, i1):
+        x = v[i]
+        qn = np.rint(-x * ia)
+        qp = np.rint(x * ib)
+        cn = LEVEL16_ZERO - (qn if qn < LEVEL16_ZERO else LEVEL16_ZERO)
+        cp = LEVEL16_ZERO + (1.0 if qp < 1 else (65534.0 - LEVEL16_ZERO if qp > 65534 - LEVEL16_ZERO else qp))
+        out[i] = LEVEL16_INF if x == np.inf else (cn if x <= 0 else cp)
+
+
 def _encode_level16_py(v, n1, n2, out, sn, sp):
-    """The level16 coding of one step (see the module docstring), one outer row at a time."""
+    """The level16 coding of one step, one outer row at a time (plain Python; the compiled coder
+    takes the rows on numba's threads)."""
     for r in range(n1):
-        lo, hi = 0.0, 0.0
-        for i in range(r * n2, (r + 1) * n2):
-            x = v[i]
-            if x < np.inf:
-                if x < lo:
-                    lo = x
-                elif x > hi:
-                    hi = x
-        a = -lo / LEVEL16_ZERO if lo < 0 else 1.0
-        b = hi / (65534 - LEVEL16_ZERO) if hi > 0 else 1.0
-        sn[r], sp[r] = a, b
-        ia, ib = 1.0 / a, 1.0 / b
-        for i in range(r * n2, (r + 1) * n2):
-            x = v[i]
-            if x == np.inf:
-                out[i] = LEVEL16_INF
-            elif x <= 0:
-                q = np.rint(-x * ia)
-                out[i] = LEVEL16_ZERO - (q if q < LEVEL16_ZERO else LEVEL16_ZERO)
-            else:
-                q = np.rint(x * ib)
-                out[i] = LEVEL16_ZERO + (1 if q < 1 else (65534 - LEVEL16_ZERO if q > 65534 - LEVEL16_ZERO else q))
+        _encode_row_py(v, n2, r, out, sn, sp)
 
 
 _ENCODER = []
 
 
 def _encode_level16():
-    """The numba-compiled coder (compiled on first use, cached on disk)."""
+    """The numba-compiled coder (compiled on first use, cached on disk), the rows in parallel."""
     if not _ENCODER:
         import numba
-        _ENCODER.append(numba.njit(cache=True)(_encode_level16_py))
+        row = numba.njit(inline="always", cache=True)(_encode_row_py)
+
+        def encode(v, n1, n2, out, sn, sp):
+            for r in numba.prange(n1):
+                row(v, n2, r, out, sn, sp)
+        _ENCODER.append(numba.njit(cache=True, parallel=True)(encode))
     return _ENCODER[0]
 
 

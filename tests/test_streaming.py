@@ -184,3 +184,32 @@ def test_solve_cli_streams(tmp_path, capsys):
     info = json.loads(capsys.readouterr().out)
     assert info["solution_file"] == str(out) and Solution.load(out).streamed
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_level16_codes_keep_the_sign_and_the_value_to_half_a_step():
+    """The level coding against its definition, for the compiled coder (rows in parallel) and
+    the plain-Python one alike: infinity stays infinite, 0 and every value <= 0 decode <= 0,
+    every value > 0 decodes > 0, and each value within half a code step of its row's scale (a
+    positive one below a step: one step);
+    rows all positive, all negative, all zero, with inf."""
+    from ddp.steps import LEVEL16_ZERO, StepStore, _encode_level16_py
+    rng = np.random.default_rng(5)
+    n1, n2 = 7, 333
+    v = rng.normal(0.0, 1.0, (n1, n2)) * rng.choice([1e-6, 1.0, 1e3], (n1, 1))
+    v[rng.random(v.shape) < 0.05] = np.inf
+    v[1], v[2], v[3] = np.abs(v[1]), np.where(np.isinf(v[2]), np.inf, -np.abs(v[2])), 0.0   # a level is never -inf
+    v[4, ::9] = 0.0
+    store = StepStore(2, n1, n2, "level16")
+    store.put(0, v.ravel())
+    codes, sn, sp = np.empty(n1 * n2, np.uint16), np.ones(n1), np.ones(n1)
+    _encode_level16_py(v.ravel(), n1, n2, codes, sn, sp)
+    assert np.array_equal(codes, store.codes[0]) and np.array_equal(sn, store.scale[0]) and np.array_equal(sp, store.scale2[0])
+    back = store.decode(0).reshape(n1, n2)
+    fin = np.isfinite(v)
+    assert np.array_equal(np.isinf(back), np.isinf(v))
+    assert np.all((back[fin] <= 0) == (v[fin] <= 0)) and np.all(back[v == 0.0] == 0.0)
+    neg_step = np.where(v <= 0, -np.minimum(v, 0).min(axis=1, keepdims=True) / LEVEL16_ZERO, 0.0)
+    pos_step = np.where(v > 0, np.where(fin, v, 0).max(axis=1, keepdims=True) / (65534 - LEVEL16_ZERO), 0.0)
+    err = np.abs(np.where(fin, back - v, 0.0))
+    # a value > 0 below one step is coded as one step, to keep its sign
+    assert np.all(err <= (0.5 * neg_step + np.where(v < pos_step, 1.0, 0.5) * pos_step) * (1 + 1e-12))
