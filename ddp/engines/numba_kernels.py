@@ -377,7 +377,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     inv_dx = 1.0 / dx
     for r in numba.prange(n1n):
         ml, mj, al, aj = np.inf, np.inf, 0.0, 0.0
-        for i in range(r * n2, (r + 1) * n2):
+        for i in range(np.uint64(r * n2), np.uint64((r + 1) * n2)):     # unsigned: no negative-index test
             lv, jv = L_next[i], J_next[i]
             if lv < np.inf:
                 ml = min(ml, lv)
@@ -600,8 +600,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                 seg_b, seg_b2 = seg_b2, seg_b
                 nseg = m
                 covered = nrow
-        for i2 in range(n2):
-            out_J[base + i2] = bj[i2]
-            out_L[base + i2] = bl[i2]
-            out_pol[base + i2] = arg[i2]
+        ubase = np.uint64(base)
+        for i2 in range(np.uint64(n2)):
+            out_J[ubase + i2] = bj[i2]
+            out_L[ubase + i2] = bl[i2]
+            out_pol[ubase + i2] = arg[i2]
         out_evals[i1] = evals
