@@ -349,16 +349,17 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
 
     **A block bound** (with the local bound). The inner nodes fall into blocks of ``BW``, less
     the nodes before the first and after the last whose level floor is at most 0: no input makes
-    those feasible, and they are visited one by one. For
-    an input whose local bound reads the next row at shift ``K + tK`` (``0 <= tK < 1``), every
-    node ``i`` of a block has ``bound(i) - best(i) >= (1 - tK) T[K] + tK T[K + 1]``, less the
-    margins, where ``T[K]`` is the least ``pJ[i + K] - best(i)`` over the block's nodes whose
-    node ``i + K`` is in the row (``pJ``: the row's running minimum; the interpolant is at least
-    the line between the running minima where the cell's lower node is finite). Where that is
-    above 0 no node of the block can change and none is visited; a block cut by a run's end or
-    the row's edge is bounded by the same entry (a least value over more nodes). ``T`` is built per (next row, shift, block) at its first use by an outer node;
-    the best only falls, so an entry built earlier stays a lower bound. A block with an infeasible
-    node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always visited).
+    those feasible, and they are visited one by one. For an input whose local bound reads the
+    next row at shift ``K + tK`` (``0 <= tK < 1``), every node ``i`` of a block has ``bound(i) -
+    best(i) >= (1 - tK) T[K] + tK T[K + 1]``, less the margins, where ``T[K]`` is the least
+    ``pJ[i + K] - best(i)`` over the block's nodes whose node ``i + K`` is in the row (``pJ``: the
+    row's running minimum; the interpolant is at least the line between the running minima where
+    the cell's lower node is finite). Where that is above 0 no node of the block can change and
+    none is visited; a block cut by a run's end or the row's edge is bounded by the same entry (a
+    least value over more nodes). ``T`` is built per (next row, shift, block) at its first use by
+    an outer node; the best only falls, so an entry built earlier stays a lower bound. A block
+    with an infeasible node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always
+    visited).
 
     **A guess first** (``use_seed``: ``seed``, one input per state, e.g. the step after's
     choice). Before the inputs are taken in their order, each run of inner nodes with the same
