@@ -142,9 +142,10 @@ LEVEL16_ZERO, LEVEL16_INF = 32767, 65535
 
 
 def _encode_row_py(v, n2, r, out, sn, sp):
-    """The level16 coding of outer row ``r`` of one step (see the module docstring). Branch-free
-    selects over unsigned indices, so that the compiled loops vectorise (with signed indices and
-    branches it took 6 ns a value; docs/benchmarks.md, speed round 12)."""
+    """The level16 coding of outer row ``r`` of one step (see the module docstring): branch-free
+    selects over unsigned indices (no negative-index test), compiled with the rows on numba's
+    threads: 0.27 s against 0.90 s for 1801 steps of 81,050 values (docs/benchmarks.md, speed
+    round 12; how much each of the three gave was not measured)."""
     lo, hi = 0.0, 0.0
     i0 = np.uint64(r * n2)
     i1 = i0 + np.uint64(n2)

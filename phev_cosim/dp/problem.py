@@ -553,7 +553,7 @@ class PHEVProblem:
 
     def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool) -> dict:
         """:meth:`_stage_fields` of a stage chunk (``(steps, rows, n_inputs)``) by its compiled
-        twin, one pass instead of NumPy's several (the same numbers, ``tests/test_twins.py``)."""
+        twin, one pass instead of NumPy's several (the same numbers, ``tests/test_pair.py``)."""
         from .stage_kernels import stage_fields
         P = m["P_batt"]
         g = self.outer_grid
