@@ -131,6 +131,17 @@ def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om):
     return np.int64(r_inf | r_f)
 
 
+def _push_run_py(cr_a, cr_b, n, a, b):
+    """Append the run of nodes ``a..b-1`` (unsigned) to the ``n`` runs ``cr_a/cr_b``, merged into
+    the last one where it continues it; returns the new count."""
+    if n > 0 and cr_b[n - 1] == a:
+        cr_b[n - 1] = b
+        return n
+    cr_a[n] = a
+    cr_b[n] = b
+    return n + 1
+
+
 def _weights_uniform_py(x, x0, dx, n):
     """:func:`_weights_py` on a uniform mesh, the same numbers by branch-free selects."""
     u = (x - x0) / dx
@@ -178,3 +189,4 @@ _block_term = numba.njit(inline="always", cache=True)(_block_term_py)
 block_min = numba.njit(cache=True)(_block_min_py)
 weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
 next_run = numba.njit(inline="always", cache=True)(_next_run_py)
+push_run = numba.njit(inline="always", cache=True)(_push_run_py)

@@ -20,6 +20,7 @@ from .numba_helpers import deal as _deal
 from .numba_helpers import lin as _lin
 from .numba_helpers import mask as _mask
 from .numba_helpers import next_run as _next_run
+from .numba_helpers import push_run as _push_run
 from .numba_helpers import snap_sorted as _snap_sorted
 from .numba_helpers import weights as _weights
 from .numba_helpers import weights_uniform as _weights_uniform
@@ -32,7 +33,7 @@ BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
            "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
-           "_mask", "_next_run", "_snap_sorted", "_weights", "_weights_uniform"]
+           "_mask", "_next_run", "_push_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
@@ -486,12 +487,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                     for i in range(np.uint64(a0), np.uint64(ia)):
                         nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
                     if ia > a0:
-                        if ncr > 0 and cr_b[ncr - 1] == np.uint64(a0):
-                            cr_b[ncr - 1] = np.uint64(ia)
-                        else:
-                            cr_a[ncr] = np.uint64(a0)
-                            cr_b[ncr] = np.uint64(ia)
-                            ncr += 1
+                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))
                     if ib > ia:
                         off = np.uint64(row + K)
                         i = ia
@@ -532,22 +528,12 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                                 q = off + ii
                                 bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
                                 nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                            if ncr > 0 and cr_b[ncr - 1] == np.uint64(i):
-                                cr_b[ncr - 1] = np.uint64(end)
-                            else:
-                                cr_a[ncr] = np.uint64(i)
-                                cr_b[ncr] = np.uint64(end)
-                                ncr += 1
+                            ncr = _push_run(cr_a, cr_b, ncr, np.uint64(i), np.uint64(end))
                             i = end
                     for i in range(np.uint64(ib), np.uint64(b0)):
                         nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
                     if b0 > ib:
-                        if ncr > 0 and cr_b[ncr - 1] == np.uint64(ib):
-                            cr_b[ncr - 1] = np.uint64(b0)
-                        else:
-                            cr_a[ncr] = np.uint64(ib)
-                            cr_b[ncr] = np.uint64(b0)
-                            ncr += 1
+                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ib), np.uint64(b0))
                     bnd_i += 1
                     bend += rband
             if nrow == 0:
