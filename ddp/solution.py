@@ -17,6 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
+try:                    # the same deflate streams as zlib's, several times faster to write
+    from isal import isal_zlib as _isal_zlib
+except ImportError:     # a platform without its wheels: the standard library's zlib
+    _isal_zlib = None
+
 from .steps import RowFile, StepStore
 
 #: the folder format's name and version (a folder of another version is refused, not guessed at)
@@ -34,6 +39,18 @@ def _write_npy(fh, a) -> None:
             fh.write(a[k].tobytes())
     else:
         np.lib.format.write_array(fh, np.asanyarray(a), allow_pickle=False)
+
+
+def _open_member(zf: zipfile.ZipFile, name: str, compresslevel: int):
+    """Member ``name`` of ``zf`` (deflated) open for writing. At levels 1-3, where ISA-L
+    (``isal``) is installed, its deflater replaces zlib's in the standard library's member writer:
+    the member is the same standard deflate stream any zip reader (``np.load``) reads, written
+    about seven times as fast as by zlib at level 1 with the same ratio (measured,
+    docs/benchmarks.md, speed round 13). Elsewhere zlib's, at ``compresslevel``."""
+    fh = zf.open(name, "w", force_zip64=True)
+    if _isal_zlib is not None and 1 <= compresslevel <= 3 and hasattr(fh, "_compressor") and fh._file_size == 0:
+        fh._compressor = _isal_zlib.compressobj(compresslevel, _isal_zlib.DEFLATED, -15)
+    return fh
 
 
 def _fsync(path: Path) -> None:
@@ -119,7 +136,7 @@ class Solution:
         try:
             with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED, compresslevel=compresslevel) as zf:
                 for name, a in arrays.items():
-                    with zf.open(f"{name}.npy", "w", force_zip64=True) as fh:
+                    with _open_member(zf, f"{name}.npy", compresslevel) as fh:
                         _write_npy(fh, a)
             _fsync(tmp)
             os.replace(tmp, path)

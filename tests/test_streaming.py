@@ -65,6 +65,32 @@ def test_npz_loads_as_before_and_folder_round_trip(problems, tmp_path):
     assert np.array_equal(f.feasible_at(5), mem.feasible_at(5))
 
 
+
+def test_npz_members_are_standard_deflate_written_by_isal(problems, tmp_path):
+    """The ``.npz`` of a level-set solve: every member deflated, and read back by the standard
+    library's zlib (through ``np.load``) equal to the arrays written; written by ISA-L's deflater
+    (installed with the package), whose streams differ from zlib's for the same bytes."""
+    import zipfile
+    import zlib
+
+    import ddp.solution
+    prob = problems["recommended"]
+    mem = solve(prob, store_all_c2g=True)
+    path = mem.save(tmp_path / "r.npz")
+    assert ddp.solution._isal_zlib is not None, "isal, a dependency of the package, is not importable"
+    with zipfile.ZipFile(path) as zf, np.load(path, allow_pickle=False) as z:
+        for info in zf.infolist():
+            assert info.compress_type == zipfile.ZIP_DEFLATED, info.filename
+        raw = zf.read("c2g.npy")
+        c = zlib.compressobj(1, zlib.DEFLATED, -15)
+        assert zf.infolist()[[i.filename for i in zf.infolist()].index("c2g.npy")].compress_size != len(
+            c.compress(raw) + c.flush())
+        for name in ("policy", "c2g", "level"):
+            assert np.array_equal(z[name], mem._arrays()[name]), name
+    back = Solution.load(path, expect=prob.metadata())
+    assert np.array_equal(back.policy, mem.policy)
+    assert np.array_equal(back.c2g[3], mem.c2g[3]) and np.array_equal(back.level[3], mem.level[3])
+
 def _refused(path) -> str:
     with pytest.raises(SolutionMismatch) as e:
         Solution.load(path)
