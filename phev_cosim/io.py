@@ -72,11 +72,16 @@ def atomic_copy(src: str | Path, dst: str | Path) -> Path:
     return atomic_write_bytes(dst, Path(src).read_bytes())
 
 
+def figure_bytes(fig, fmt: str = "png", **kw) -> bytes:
+    """``fig.savefig`` into memory: the file's bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format=fmt, **kw)
+    return buf.getvalue()
+
+
 def atomic_savefig(fig, path: str | Path, **kw) -> Path:
     """``fig.savefig`` through a temporary file and a rename."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format=Path(path).suffix.lstrip(".") or "png", **kw)
-    return atomic_write_bytes(path, buf.getvalue())
+    return atomic_write_bytes(path, figure_bytes(fig, Path(path).suffix.lstrip(".") or "png", **kw))
 
 
 # -- checksummed JSON: a cached result that was edited or damaged is recognised -----------------

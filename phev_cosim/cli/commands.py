@@ -118,7 +118,7 @@ def cmd_validate(a) -> int:
     import time
 
     from ..io import atomic_folder, check_output_folder, check_writable
-    from ..reports.report import headline, write_report
+    from ..reports.report import headline, render_trajectories, write_report
     from ..validation.validate import ValidationConfig, check_config, run_validation
     params, cycle = _vehicle_and_cycle(a)
     opt.check_soc0(a.soc0, params)
@@ -132,11 +132,16 @@ def cmd_validate(a) -> int:
     check_writable(a.cache_dir, "--cache-dir")         # a read-only cache or --out: refused before any work
     check_output_folder(a.out)
     t0 = time.perf_counter()
+    rendered = {}         # trajectory figures, drawn here while the workers go on (this process waits on them)
+
+    def draw(res):
+        if res["trajectories"]:
+            rendered.update(render_trajectories(cfg, res["variant"], res["soc_points"], res["trajectories"]))
     df, trajs, timing = run_validation(cfg, progress=not a.no_progress, executor=a.executor, scheduler=a.scheduler,
-                                       log=lambda m: print(m, file=sys.stderr))
+                                       log=lambda m: print(m, file=sys.stderr), on_result=draw)
     t1 = time.perf_counter()
     with atomic_folder(a.out) as stage:               # the folder is replaced whole: never two runs mixed
-        write_report(df, trajs, cfg, stage, _command_line(), machine_description(), t1 - t0, timing)
+        write_report(df, trajs, cfg, stage, _command_line(), machine_description(), t1 - t0, timing, rendered)
     report = Path(a.out) / "report.md"
     timing.report_s = time.perf_counter() - t1
     wall = time.perf_counter() - t0

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..io import atomic_savefig, atomic_write_text
+from ..io import atomic_savefig, atomic_write_bytes, atomic_write_text, figure_bytes
 from ..validation.replay import ENGINE_TO_PACK_EFFICIENCY
 from ..validation.results import h_status
 from ..validation.validate import H_CONVERGENCE_FUEL, H_CONVERGENCE_SOC, Timing, ValidationConfig, config_dict, gaps
@@ -112,7 +112,9 @@ def headline(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path) -> list[str]:
+def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path, rendered: dict | None = None) -> list[str]:
+    """Every figure of the report into ``out``; ``rendered``: trajectory figures already drawn
+    (file name -> PNG bytes, :func:`trajectory_png`), written as they are."""
     import matplotlib.pyplot as plt
     names = []
     g = gaps(df)
@@ -158,38 +160,52 @@ def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path) -> 
     names.append("convergence.png")
     for (variant, mesh), by_soc0 in sorted(trajs.items()):
         for soc0, t in by_soc0.items():
-            f, d = t["fmu"], t["ddp"]
-            fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-            ax[0].plot(f["t_s"], f["v_mps"], "k", lw=0.8, label="vehicle speed")
-            ax[0].set_ylabel("speed (m/s)")
-            a2 = ax[0].twinx()
-            a2.fill_between(f["t_s"], 0, (f["engine_state"] != 0).astype(float), step="post", color="r", alpha=0.2,
-                            label="FMU engine on")
-            a2.set_ylim(0, 4)
-            a2.set_yticks([])
-            ax[1].plot(np.append(d["t_s"], d["t_s"].iloc[-1] + 1), np.append(d["soc"], d["soc_next"].iloc[-1]),
-                       "b", label="prediction")
-            ax[1].plot(f["t_s"], f["soc"], "r--", label="FMU")
-            ax[1].set_ylabel("SOC")
-            ax[2].plot(np.append(d["t_s"], d["t_s"].iloc[-1] + 1), np.append(0, np.cumsum(d["fuel_g"])), "b",
-                       label="prediction")
-            ax[2].plot(f["t_s"], f["fuel_g"], "r--", label="FMU")
-            ax[2].set_ylabel("fuel (g)")
-            ax[3].plot(d["t_s"], d["P_batt"] / 1e3, "b", lw=0.7, label="prediction")
-            ax[3].plot(f["t_s"], f["P_batt"] / 1e3, "r", lw=0.7, alpha=0.7, label="FMU (at step ends)")
-            ax[3].set(ylabel="battery power (kW)", xlabel="time (s)")
-            for a, where in zip(ax, ("upper right", "lower right", "lower right", "lower left")):
-                a.grid(True, alpha=0.3)
-                a.legend(loc=where, fontsize=7, framealpha=0.6)
-            a2.legend(loc="upper left", fontsize=7, framealpha=0.6)
-            ax[0].set_title(f"{cfg.cycle}, {variant} DDP at {mesh} SOC points from SOC {soc0:g}: "
-                            "its prediction against the FMU driven by its policy")
-            fig.tight_layout()
-            name = f"trajectory_{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}.png"
-            atomic_savefig(fig, out / name, dpi=100)
-            plt.close(fig)
+            name = trajectory_name(variant, mesh, soc0)
+            png = (rendered or {}).get(name)
+            atomic_write_bytes(out / name, png if png is not None else trajectory_png(cfg, variant, mesh, soc0, t))
             names.append(name)
     return names
+
+
+def trajectory_name(variant: str, mesh: int, soc0: float) -> str:
+    """The file name of one kept replay's trajectory figure."""
+    return f"trajectory_{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}.png"
+
+
+def trajectory_png(cfg: ValidationConfig, variant: str, mesh: int, soc0: float, t: dict) -> bytes:
+    """One kept replay's figure (PNG bytes): speed and engine state, SOC, fuel and battery power,
+    the prediction against the FMU (``t``: its ``fmu`` and ``ddp`` trajectories)."""
+    import matplotlib.pyplot as plt
+    f, d = t["fmu"], t["ddp"]
+    fig, ax = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    ax[0].plot(f["t_s"], f["v_mps"], "k", lw=0.8, label="vehicle speed")
+    ax[0].set_ylabel("speed (m/s)")
+    a2 = ax[0].twinx()
+    a2.fill_between(f["t_s"], 0, (f["engine_state"] != 0).astype(float), step="post", color="r", alpha=0.2,
+                    label="FMU engine on")
+    a2.set_ylim(0, 4)
+    a2.set_yticks([])
+    ax[1].plot(np.append(d["t_s"], d["t_s"].iloc[-1] + 1), np.append(d["soc"], d["soc_next"].iloc[-1]),
+               "b", label="prediction")
+    ax[1].plot(f["t_s"], f["soc"], "r--", label="FMU")
+    ax[1].set_ylabel("SOC")
+    ax[2].plot(np.append(d["t_s"], d["t_s"].iloc[-1] + 1), np.append(0, np.cumsum(d["fuel_g"])), "b",
+               label="prediction")
+    ax[2].plot(f["t_s"], f["fuel_g"], "r--", label="FMU")
+    ax[2].set_ylabel("fuel (g)")
+    ax[3].plot(d["t_s"], d["P_batt"] / 1e3, "b", lw=0.7, label="prediction")
+    ax[3].plot(f["t_s"], f["P_batt"] / 1e3, "r", lw=0.7, alpha=0.7, label="FMU (at step ends)")
+    ax[3].set(ylabel="battery power (kW)", xlabel="time (s)")
+    for a, where in zip(ax, ("upper right", "lower right", "lower right", "lower left")):
+        a.grid(True, alpha=0.3)
+        a.legend(loc=where, fontsize=7, framealpha=0.6)
+    a2.legend(loc="upper left", fontsize=7, framealpha=0.6)
+    ax[0].set_title(f"{cfg.cycle}, {variant} DDP at {mesh} SOC points from SOC {soc0:g}: "
+                    "its prediction against the FMU driven by its policy")
+    fig.tight_layout()
+    png = figure_bytes(fig, dpi=100)
+    plt.close(fig)
+    return png
 
 
 def _budget(r) -> dict:
@@ -236,8 +252,9 @@ def _miss(r: dict) -> str:
 
 
 def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str | Path, command: str,
-                 machine: str, wall_s: float, timing: Timing) -> Path:
-    """Write report.md, results.csv/.json, figures and the kept trajectories into ``out``."""
+                 machine: str, wall_s: float, timing: Timing, rendered: dict | None = None) -> Path:
+    """Write report.md, results.csv/.json, figures and the kept trajectories into ``out``
+    (``rendered``: trajectory figures already drawn, :func:`figures`)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "results.csv", df.to_csv(index=False))
@@ -248,7 +265,7 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
         "headline": json.loads(head.to_json(orient="records")),
         "gaps": json.loads(gaps(df).to_json(orient="records")),
     }, indent=1))
-    figs = figures(df, trajs, cfg, out)
+    figs = figures(df, trajs, cfg, out, rendered)
     for (variant, mesh), by_soc0 in trajs.items():   # every step of the kept replays, fallbacks with reasons
         for soc0, t in by_soc0.items():
             tag = f"{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}"
@@ -313,3 +330,10 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
     L += ["", "## Figures", ""] + [f"![{f}]({f})" for f in figs] + [""]
     atomic_write_text(out / "report.md", "\n".join(L))
     return out / "report.md"
+
+
+def render_trajectories(cfg: ValidationConfig, variant: str, mesh: int, by_soc0: dict) -> dict[str, bytes]:
+    """The trajectory figures of one (variant, mesh)'s kept replays (``by_soc0``: SOC_0 -> its
+    trajectories), by file name: drawn by ``validate`` while its workers still run, so that the
+    report after them has less to draw."""
+    return {trajectory_name(variant, mesh, soc0): trajectory_png(cfg, variant, mesh, soc0, t) for soc0, t in by_soc0.items()}

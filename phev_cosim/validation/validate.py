@@ -264,7 +264,7 @@ class Timing:
 
 
 def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str = "local",
-                   scheduler: str | None = None, log=print) -> tuple[pd.DataFrame, dict, Timing]:
+                   scheduler: str | None = None, log=print, on_result=None) -> tuple[pd.DataFrame, dict, Timing]:
     """Solve every (variant, mesh) and replay each through the FMU, one task per (variant,
     mesh) on the executor's workers; results, kept trajectories, timing.
 
@@ -274,16 +274,18 @@ def run_validation(cfg: ValidationConfig, progress: bool = True, executor: str =
     one mesh after another on both (docs/validation.md, "Time of the default run").
 
     The cache is marked as one and its lock held shared for the whole run, so that pruning it
-    (``cache``) waits rather than removing a file this run uses.
+    (``cache``) waits rather than removing a file this run uses. ``on_result``: called in this
+    process with each (variant, mesh)'s result as it arrives (its ``variant``, ``soc_points`` and
+    kept ``trajectories``), while the workers go on.
     """
     from .cache import cache_lock, open_cache
     open_cache(cfg.cache_dir)
     with cache_lock(cfg.cache_dir, log=log):
-        return _run_validation(cfg, progress, executor, scheduler, log)
+        return _run_validation(cfg, progress, executor, scheduler, log, on_result)
 
 
 def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, scheduler: str | None,
-                    log) -> tuple[pd.DataFrame, dict, Timing]:
+                    log, on_result=None) -> tuple[pd.DataFrame, dict, Timing]:
     from .executors import run_tasks
     timing = Timing()
     params = load_vehicle(cfg)
@@ -306,6 +308,8 @@ def _run_validation(cfg: ValidationConfig, progress: bool, executor: str, schedu
         results.append(res)
         for w in res["warnings"]:
             log(w)
+        if on_result is not None:
+            on_result(res)
         if bar:
             bar.update(1)
     if bar:
