@@ -5,6 +5,7 @@ regression in either the DDP or the FMU fails them.
 """
 import json
 
+import pandas as pd
 import pytest
 
 from phev_cosim.cli import main
@@ -92,6 +93,11 @@ def test_cli_report_holds_both_variants_and_exit_codes(tmp_path, capsys):
     assert head == {(v, n) for v in ("thesis", "recommended") for n in (41, 81)}
     text = (rep / "report.md").read_text()
     assert "| 41 | thesis |" in text and "| 41 | recommended |" in text
+    # the trajectory figure drawn while the workers ran is the one the report draws itself
+    from phev_cosim.reports.report import trajectory_png
+    t = {k: pd.read_csv(rep / f"{k if k == 'ddp' else 'replay'}_thesis_41_soc80.csv") for k in ("fmu", "ddp")}
+    cfg = ValidationConfig(cycle=str(cyc))
+    assert trajectory_png(cfg, "thesis", 41, 0.8, t) == (rep / "trajectory_thesis_41_soc80.png").read_bytes()
     out = capsys.readouterr().out
     assert "recommended" in out and "%" in out                      # stdout gaps are in percent
     # a second run takes solutions and replays from the cache
