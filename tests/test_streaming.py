@@ -65,7 +65,6 @@ def test_npz_loads_as_before_and_folder_round_trip(problems, tmp_path):
     assert np.array_equal(f.feasible_at(5), mem.feasible_at(5))
 
 
-
 def test_npz_members_are_standard_deflate_written_by_isal(problems, tmp_path):
     """The ``.npz`` of a level-set solve: every member deflated, and read back by the standard
     library's zlib (through ``np.load``) equal to the arrays written; written by ISA-L's deflater
@@ -83,13 +82,13 @@ def test_npz_members_are_standard_deflate_written_by_isal(problems, tmp_path):
             assert info.compress_type == zipfile.ZIP_DEFLATED, info.filename
         raw = zf.read("c2g.npy")
         c = zlib.compressobj(1, zlib.DEFLATED, -15)
-        assert zf.infolist()[[i.filename for i in zf.infolist()].index("c2g.npy")].compress_size != len(
-            c.compress(raw) + c.flush())
+        assert zf.getinfo("c2g.npy").compress_size != len(c.compress(raw) + c.flush())
         for name in ("policy", "c2g", "level"):
             assert np.array_equal(z[name], mem._arrays()[name]), name
     back = Solution.load(path, expect=prob.metadata())
     assert np.array_equal(back.policy, mem.policy)
     assert np.array_equal(back.c2g[3], mem.c2g[3]) and np.array_equal(back.level[3], mem.level[3])
+
 
 def _refused(path) -> str:
     with pytest.raises(SolutionMismatch) as e:
