@@ -13,6 +13,10 @@ from .rollout import Rollout, rollout
 from .solution import Solution, SolutionMismatch
 from .solver import ENGINES, solve, storage_bytes
 from .steps import RowFile, StepStore
+from .threads import prefer_openmp
+
+# before any parallel loop of this package or its users starts (none runs at import)
+prefer_openmp()
 
 __all__ = ["Grid", "buffered_linspace", "MemoryBudgetError", "plan_partitions", "SeparableProblem",
            "Stage", "ProblemError", "check_problem", "Rollout", "rollout", "Solution", "SolutionMismatch", "ENGINES", "solve",
