@@ -15,9 +15,14 @@ print(numba.threading_layer())
 """
 
 
-def _layer(env: dict, code: str = _RUN) -> str:
+def _run(code: str, env: dict) -> subprocess.CompletedProcess:
+    """``code`` in a fresh interpreter, with no threading-layer setting but those of ``env``."""
     base = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_THREADING_LAYER")}
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**base, **env}, timeout=600)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**base, **env}, timeout=600)
+
+
+def _layer(env: dict, code: str = _RUN) -> str:
+    p = _run(code, env)
     assert p.returncode == 0, p.stderr
     return p.stdout.strip().splitlines()[-1]
 
@@ -26,9 +31,7 @@ def _omp_loads() -> bool:
     """Whether numba's OpenMP layer loads here: numba alone, asked for it by name."""
     code = ("import numba, numpy as np\n@numba.njit(parallel=True)\ndef f(x):\n    for i in numba.prange(x.size):\n"
             "        x[i] += 1\nf(np.zeros(4))\nprint(numba.threading_layer())")
-    base = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_THREADING_LAYER")}
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       env={**base, "NUMBA_THREADING_LAYER": "omp"}, timeout=600)
+    p = _run(code, {"NUMBA_THREADING_LAYER": "omp"})
     return p.returncode == 0 and p.stdout.strip().endswith("omp")
 
 
