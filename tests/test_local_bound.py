@@ -177,3 +177,22 @@ def test_compiled_stage_bookkeeping_equals_numpy_bit_for_bit(params, udds):
             idx = np.empty(x.shape, np.int64)
             snap(g.values, g.uniform, g.x0, g.dx if g.dx else 1.0, x, idx)
             assert np.array_equal(idx, g.snap(x))
+
+
+def test_a_chunks_rise_bounds_at_once_equal_each_steps(params, udds, monkeypatch):
+    """A stage chunk's rise bounds computed in one call (small chunks) are each step's own, the
+    NumPy definition's (pack_rise_max) to the bit, as when they are computed step by step (300
+    SOC points: three bands)."""
+    import phev_cosim.dp.problem as P
+    cyc = udds.window(0, 150)
+    prob = RECOMMENDED.problem(params, cyc, MeshSpec(n_s=300))
+    steps = range(0, 150, 7)
+    at_once = [prob.stage(k) for k in steps]          # chunks of 64 steps, each one call
+    monkeypatch.setattr(P, "RISE_CHUNK_BYTES", 0)     # now every step on its own
+    by_step = RECOMMENDED.problem(params, cyc, MeshSpec(n_s=300))
+    tab = prob.inner_tables()
+    for k, a in zip(steps, at_once):
+        b = by_step.stage(k)
+        assert a.rise2.shape == b.rise2.shape == a.cost.shape + (-(-300 // prob.rise_band),)
+        assert np.array_equal(a.rise2, b.rise2)
+        assert np.array_equal(a.rise2, pack_rise_max(a.aux, tab, prob.rise_band))

@@ -32,6 +32,7 @@ INFEASIBLE_COST = 1e6   # gal (A.1, A.5-A.8)
 NO_SOLUTION = 1000.0    # gal: a total above this means no feasible path (A.1, B.1)
 STAGE_CHUNK = 64             # time steps of the mechanical model evaluated at once
 ROW_CACHE = 8192             # single-state rows kept (about 30 kB each)
+RISE_CHUNK_BYTES = 16 << 20  # a stage chunk's rise bounds computed in one call up to this size
 #: gal per J of wheel energy not delivered (trace miss, formulation §6): 0.1 gal per kJ, some
 #: 3700 times the fuel that a kJ at the wheels could save, so that the DDP first misses as little
 #: wheel energy as it can and only then minimises fuel
@@ -575,15 +576,21 @@ class PHEVProblem:
             # the stage fields of the distinct steps only; a step reads its row among them (steps
             # alike share those arrays, which the solver only reads)
             tables, inv = self._mechanical_unique(ks)
-            self._chunk = (c0, self._stage_fields(tables, self.input_case, self.input_valid), inv)
-        c = self._chunk[1]
+            fields = self._stage_fields(tables, self.input_case, self.input_valid)
+            # the rise bound of the chunk's distinct steps at once where that is small (one call,
+            # not one per step); else per step: per band of SOC nodes, a chunk's can be hundreds of MB
+            n_b = len(self._rise_extremes[0]) if self.level_set else 0
+            whole = self.level_set and fields["aux"][..., 0].size * n_b * 8 <= RISE_CHUNK_BYTES
+            self._chunk = (c0, fields, inv, self._rise_max(fields["aux"]) if whole else None)
+        c, rise = self._chunk[1], self._chunk[3]
         i = int(self._chunk[2][k - c0])
         nxt, w = c["next1_w"]
+        rise2 = None
+        if self.level_set:
+            rise2 = rise[i] if rise is not None else self._rise_max(c["aux"][i])
         return Stage(cost=c["cost"][i], feasible=c["feasible"][i], valid=self.input_valid,
                      next1=nxt[i], aux=c["aux"][i], next1_w=None if w is None else w[i],
-                     level1=None if c["level1"] is None else c["level1"][i],
-                     # per step: per band of SOC nodes, a chunk's would be hundreds of MB
-                     rise2=self._rise_max(c["aux"][i]) if self.level_set else None,
+                     level1=None if c["level1"] is None else c["level1"][i], rise2=rise2,
                      rise2_band=self.rise_band if self.level_set else None)
 
     def stage_row(self, k: int, i1: int) -> Stage:
