@@ -1,5 +1,5 @@
-# ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 13)
-# usage: python docs/measure/twice.py <cycle> <SOC points> none|inner|mid|order  (a part of the level-set kernel done twice)
+# ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed rounds 13 and 14)
+# usage: VAR=recommended|interp python docs/measure/twice.py <cycle> <SOC points> none|inner|mid|tables|order  (a part of the level-set kernel done twice)
 # a part of the level-set kernel done twice (same result): its cost is the difference
 import os, sys, tempfile, time, hashlib
 os.environ["DDP_KERNEL_DIR"] = os.environ.get("KD") or tempfile.mkdtemp()
@@ -22,6 +22,10 @@ def src(t):
             assert body in s
             s = s.replace(body, body + body.replace("nrow +=", "nrow2 +="))
             s = s.replace("        covered = n2 ", "        nrow2 = 0\n        covered = n2 ")
+        elif part == "tables":
+            A = "        tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol)\n"
+            assert A in s
+            s = s.replace(A, A + A)
         elif part == "order":
             A = "        n_ord = _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order)\n"
             assert A in s
@@ -29,7 +33,7 @@ def src(t):
     return s
 ne._source = src
 from phev_cosim.validation.validate import ValidationConfig, problem_for
-from phev_cosim.dp.variants import RECOMMENDED
+from phev_cosim.dp.variants import VARIANTS; RECOMMENDED = VARIANTS[os.environ.get("VAR", "recommended")]
 from ddp import solve
 pb = problem_for(ValidationConfig(cycle=sys.argv[1]), RECOMMENDED, int(sys.argv[2]))
 solve(problem_for(ValidationConfig(cycle="udds"), RECOMMENDED, 41), engine="numba", store_all_c2g=True)
