@@ -1,7 +1,4 @@
-# ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 14)
-# full solves as the benchmark's child runs them (store_feasible, J and L for level-set variants), each variant
-# warmed on a 3-step window first; the threading layer from the environment, alternated by the caller:
-# usage: for i in 1 2 3 4; do for L in tbb omp; do NUMBA_THREADING_LAYER=$L python docs/measure/layer_ab.py udds 221 thesis,interp,steer 2; done; done
+# usage: python ab.py <cycle> <n_s> <variants,...> <reps>: the bench's set-up, each variant solved reps times
 import os, sys, time
 from ddp import solve
 import numba
@@ -9,6 +6,8 @@ from phev_cosim.dp.variants import INTERP, THESIS, STEER
 from phev_cosim.dp.problem import MeshSpec
 from phev_cosim.model.params import load_params
 from phev_cosim.model.cycles import load_cycle
+import os
+if os.environ.get("CHUNK"): numba.set_parallel_chunksize(int(os.environ["CHUNK"]))
 cyc, n, vs, reps = sys.argv[1], int(sys.argv[2]), sys.argv[3].split(","), int(sys.argv[4])
 params = load_params(); cycle = load_cycle(cyc)
 V = {"thesis": THESIS, "interp": INTERP, "steer": STEER}
