@@ -1,4 +1,8 @@
-# usage: python ab.py <cycle> <n_s> <variants,...> <reps>: the bench's set-up, each variant solved reps times
+# ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 14)
+# full solves as the benchmark's child runs them (store_feasible, J and L for level-set variants), each variant
+# warmed on a 3-step window first; the threading layer from the environment, alternated by the caller:
+# usage: for i in 1 2 3 4; do for L in tbb omp; do NUMBA_THREADING_LAYER=$L python docs/measure/layer_ab.py udds 221 thesis,interp,steer 2; done; done
+# (CHUNK=n: numba.set_parallel_chunksize(n) first, numba's dynamic schedule of n iterations at a time)
 import os, sys, time
 from ddp import solve
 import numba
