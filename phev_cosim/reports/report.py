@@ -167,9 +167,14 @@ def figures(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: Path, ren
     return names
 
 
+def _tag(variant: str, mesh: int, soc0: float) -> str:
+    """One kept replay's part of its files' names."""
+    return f"{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}"
+
+
 def trajectory_name(variant: str, mesh: int, soc0: float) -> str:
     """The file name of one kept replay's trajectory figure."""
-    return f"trajectory_{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}.png"
+    return f"trajectory_{_tag(variant, mesh, soc0)}.png"
 
 
 def trajectory_png(cfg: ValidationConfig, variant: str, mesh: int, soc0: float, t: dict) -> bytes:
@@ -268,7 +273,7 @@ def write_report(df: pd.DataFrame, trajs: dict, cfg: ValidationConfig, out: str 
     figs = figures(df, trajs, cfg, out, rendered)
     for (variant, mesh), by_soc0 in trajs.items():   # every step of the kept replays, fallbacks with reasons
         for soc0, t in by_soc0.items():
-            tag = f"{variant}_{mesh}_soc{int(round(soc0 * 100)):02d}"
+            tag = _tag(variant, mesh, soc0)
             atomic_write_text(out / f"replay_{tag}.csv", t["fmu"].to_csv(index=False))
             atomic_write_text(out / f"ddp_{tag}.csv", t["ddp"].to_csv(index=False))
     hi0, lo0 = max(cfg.soc0s), min(cfg.soc0s)
