@@ -4,7 +4,7 @@ A solve starts a few parallel loops per step, thousands per solve. On the 2-core
 project is measured on, starting one took a median 19 us under numba's TBB layer and 3 us under
 OpenMP; the thesis's DDP on UDDS at 221 SOC points solved in a median 0.94 s under OpenMP against
 1.49 s under TBB, and the other DDPs measured were faster too but for one case within the noise
-(docs/benchmarks.md, speed round 14). numba's own order is TBB, OpenMP, workqueue;
+(docs/benchmarks.md, speed round 14; how much of that the starts make is not attributed). numba's own order is TBB, OpenMP, workqueue;
 :func:`prefer_openmp` puts OpenMP first unless the user has chosen a layer or an order
 (``NUMBA_THREADING_LAYER``, ``NUMBA_THREADING_LAYER_PRIORITY`` or ``numba.config.THREADING_LAYER``).
 GNU OpenMP is not fork-safe: the package starts its worker processes by spawn.
