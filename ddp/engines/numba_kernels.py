@@ -464,11 +464,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
             row2 = row + n2 if two else row
             mJ = max(marJ[r1], marJ[r1 + 1]) if two else marJ[r1]
             if near:
-                b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
-                b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
-                if two:
-                    b_lo = min(b_lo, c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row2, mJ))
-                    b_hi = min(b_hi, c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row2, mJ))
+                b_lo = c + min(_below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ),
+                               _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row2, mJ))
+                b_hi = c + min(_below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ),
+                               _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row2, mJ))
             else:
                 b_lo, b_hi = -np.inf, -np.inf
             # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
