@@ -109,17 +109,6 @@ def _block_min_py(J, pJ, bj, bl, q0, lo, w):
     return v
 
 
-def _table_entry_py(tbl, s, col, J, pJ, bj, bl, q0, lo, hi):
-    """The level-set kernel's block table entry ``(s, col)``, built at its first use (NaN: not
-    yet): :func:`_block_min_py` over the block's nodes ``lo..hi-1`` against the next row's nodes
-    from ``q0`` on. An entry built earlier stays a lower bound: the best only falls."""
-    t = tbl[s, col]
-    if t != t:
-        t = block_min(J, pJ, bj, bl, q0, lo, hi - lo)
-        tbl[s, col] = t
-    return t
-
-
 def _block_term_py(J, pJ, bj, bl, q, i):
     """One node's term of :func:`_block_min_py`: node ``i`` against the next row's node ``q``."""
     d = pJ[q] - bj[i]
@@ -198,7 +187,6 @@ below = numba.njit(inline="always", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
 _block_term = numba.njit(inline="always", cache=True)(_block_term_py)
 block_min = numba.njit(cache=True)(_block_min_py)
-table_entry = numba.njit(inline="always", cache=True)(_table_entry_py)
 weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
 next_run = numba.njit(inline="always", cache=True)(_next_run_py)
 push_run = numba.njit(inline="always", cache=True)(_push_run_py)

@@ -22,7 +22,6 @@ from .numba_helpers import mask as _mask
 from .numba_helpers import next_run as _next_run
 from .numba_helpers import push_run as _push_run
 from .numba_helpers import snap_sorted as _snap_sorted
-from .numba_helpers import table_entry as _table_entry
 from .numba_helpers import weights as _weights
 from .numba_helpers import weights_uniform as _weights_uniform
 
@@ -34,7 +33,7 @@ BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
            "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
-           "_mask", "_next_run", "_push_run", "_snap_sorted", "_table_entry", "_weights", "_weights_uniform"]
+           "_mask", "_next_run", "_push_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
@@ -522,15 +521,28 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                                 # the block's table bound first (see the docstring); an entry of
                                 # shift K covers the block's nodes whose shifted node is in the
                                 # row, a superset of any piece of the block this loop takes
-                                t0 = _table_entry(tbl, s0, col, J_next, pJ, bj, bl, row + K, max(blo, -K),
-                                                  min(bhi, n2 - K))
-                                t1 = _table_entry(tbl, s0 + 1, col, J_next, pJ, bj, bl, row + K + 1, max(blo, -K - 1),
-                                                  min(bhi, n2 - K - 1))
+                                t0 = tbl[s0, col]
+                                if t0 != t0:
+                                    lo0 = max(blo, -K)
+                                    t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)
+                                    tbl[s0, col] = t0
+                                t1 = tbl[s0 + 1, col]
+                                if t1 != t1:
+                                    lo1 = max(blo, -K - 1)
+                                    t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
+                                    tbl[s0 + 1, col] = t1
                                 if two:
-                                    t0b = _table_entry(tbl, s0b, col, J_next, pJ, bj, bl, row2 + K, max(blo, -K),
-                                                       min(bhi, n2 - K))
-                                    t1b = _table_entry(tbl, s0b + 1, col, J_next, pJ, bj, bl, row2 + K + 1,
-                                                       max(blo, -K - 1), min(bhi, n2 - K - 1))
+                                    t0b = tbl[s0b, col]
+                                    if t0b != t0b:
+                                        lo0 = max(blo, -K)
+                                        t0b = _block_min(J_next, pJ, bj, bl, row2 + K, lo0, min(bhi, n2 - K) - lo0)
+                                        tbl[s0b, col] = t0b
+                                    t1b = tbl[s0b + 1, col]
+                                    if t1b != t1b:
+                                        lo1 = max(blo, -K - 1)
+                                        t1b = _block_min(J_next, pJ, bj, bl, row2 + K + 1, lo1,
+                                                         min(bhi, n2 - K - 1) - lo1)
+                                        tbl[s0b + 1, col] = t1b
                                     lbv = (c - mJ) + min((1.0 - tK) * t0 + tK * t1, (1.0 - tK) * t0b + tK * t1b) - (
                                         10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + abs(t0b) + abs(t1b) + 1.0))
                                 else:
