@@ -9,7 +9,7 @@ import pytest
 
 from ddp import ProblemError, check_problem, solve
 from phev_cosim.dp.problem import MeshSpec, inner_numpy, pack_rise_max
-from phev_cosim.dp.variants import INTERP, RECOMMENDED
+from phev_cosim.dp.variants import RECOMMENDED
 
 
 @pytest.mark.parametrize("band", [None, 32, 7])
@@ -80,23 +80,6 @@ def test_local_bound_is_exact_and_prunes(params, udds):
                                                      ("neither", neither))}
     assert ev["both"] < ev["floor"] < ev["neither"] and ev["both"] < ev["local"] < ev["neither"], ev
     assert no_low.meta["pairs_evaluated"] >= ev["both"], (no_low.meta["pairs_evaluated"], ev)
-
-
-def test_local_bound_of_inputs_blending_two_rows_is_exact_and_prunes(params, udds):
-    """Level-set interpolation in SOC and engine speed: most inputs blend two next rows, and the
-    local cost bound takes the lesser of the two rows' bounds. The same policy, J and L as without
-    the bound and as the NumPy engine, and at most 0.80 of the pairs evaluated without it (0.756
-    measured on this window; 0.850 when only inputs landing on one row were bounded)."""
-    variant = INTERP.with_switches(interpolation="soc+omega")
-    make = lambda: variant.problem(params, udds.window(180, 260), MeshSpec(n_s=61, n_T=10))  # noqa: E731
-    with_bound = solve(make(), store_all_c2g=True)
-    without = solve(_without_bound(make()), store_all_c2g=True)
-    numpy = solve(make(), engine="numpy", store_all_c2g=True)
-    for other in (without, numpy):
-        assert np.array_equal(with_bound.policy, other.policy)
-        assert np.array_equal(with_bound.c2g, other.c2g) and np.array_equal(with_bound.level, other.level)
-    ratio = with_bound.meta["pairs_evaluated"] / without.meta["pairs_evaluated"]
-    assert ratio <= 0.80, ratio
 
 
 def test_a_rise_bound_that_does_not_hold_is_refused(params, udds):

@@ -165,17 +165,15 @@ def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, nc
     rowslot = np.full(n1n, -1, np.int64)
     if local:
         for u in range(nu):
-            if phase[u] == 0.0:
+            if phase[u] == 0.0 and next1_w[i1, u] == 0.0:
                 for b in range(rise.shape[2]):
                     # the same shift as the kernel's local bound takes
                     K = int(math.floor(rise[i1, u, b] * inv_dx + 1e-8 + emesh + 1e-9))
                     kmin = min(kmin, K)
                     kmax = max(kmax, K)
-                # the input's next row, and the one after where it blends two
-                for r in range(next1[i1, u], next1[i1, u] + (2 if next1_w[i1, u] > 0.0 else 1)):
-                    if rowslot[r] < 0:
-                        rowslot[r] = nr_used
-                        nr_used += 1
+                if rowslot[next1[i1, u]] < 0:
+                    rowslot[next1[i1, u]] = nr_used
+                    nr_used += 1
     nK = kmax - kmin + 2 if nr_used > 0 else 0
     return np.full((nr_used * nK, ncol), np.nan), rowslot, kmin, nK
 
@@ -339,10 +337,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     the next row's nodes below that point and of the row's interpolant at it (the interpolant is
     monotone between two nodes, and rounding is monotone); that bound, minus the row's margin, is
     taken per node on the runs the row bounds leave open, and a feasible node is evaluated only
-    where it is at most its cost. An input blending two next rows (``next1_w > 0``) takes the
-    lesser of the two rows' bounds (a blend is at least the lesser of its two values, but by a
-    rounding error, which the larger of the two rows' margins covers). It is exact: it only skips
-    pairs that cannot change a node.
+    where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
     ``rise`` is ``(n1, nu, nb)``: one bound per band of ``rband`` inner nodes (``nb = 1``, ``rband
     = n2``: one for all), each node reading its band's; the runs are taken band by band.
 
@@ -360,10 +355,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     best(i) >= (1 - tK) T[K] + tK T[K + 1]``, less the margins, where ``T[K]`` is the least
     ``pJ[i + K] - best(i)`` over the block's nodes whose node ``i + K`` is in the row (``pJ``: the
     row's running minimum; the interpolant is at least the line between the running minima where
-    the cell's lower node is finite; an input blending two rows takes the lesser of the two rows'
-    lines). Where that is above 0 no node of the block can change and none is visited; a block
-    cut by a run's end or the row's edge is bounded by the same entry (a least value over more
-    nodes). ``T`` is built per (next row, shift, block) at its first use by
+    the cell's lower node is finite). Where that is above 0 no node of the block can change and
+    none is visited; a block cut by a run's end or the row's edge is bounded by the same entry (a
+    least value over more nodes). ``T`` is built per (next row, shift, block) at its first use by
     an outer node; the best only falls, so an entry built earlier stays a lower bound. A block
     with an infeasible node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always
     visited).
@@ -456,17 +450,11 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
             row = r1 * n2
             w1 = next1_w[i1, u]
             g1 = level1[i1, u]
-            near = local and rowf
-            # an input blending two next rows (w1 > 0) is bounded by the lesser of the two rows'
-            # bounds: a blend of two values is at least the lesser, but by a rounding error
-            two = w1 > 0.0
-            row2 = row + n2 if two else row
-            mJ = max(marJ[r1], marJ[r1 + 1]) if two else marJ[r1]
+            near = local and w1 == 0.0 and rowf
+            mJ = marJ[r1]
             if near:
-                b_lo = c + min(_below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ),
-                               _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row2, mJ))
-                b_hi = c + min(_below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ),
-                               _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row2, mJ))
+                b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
+                b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
             else:
                 b_lo, b_hi = -np.inf, -np.inf
             # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
@@ -492,9 +480,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                         K = int(math.floor(sh))
                         tK = sh - K
                         s0 = rowslot[r1] * nK + (K - kmin)
-                        s0b = rowslot[r1 + 1] * nK + (K - kmin) if two else s0
                     else:
-                        K, tK, s0, s0b = 0, 0.0, 0, 0
+                        K, tK, s0 = 0, 0.0, 0
                     ia = min(max(a0, -K), b0) if near else b0
                     ib = max(min(b0, n2 - 1 - K), ia) if near else b0
                     for i in range(np.uint64(a0), np.uint64(ia)):
@@ -531,39 +518,16 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                                     lo1 = max(blo, -K - 1)
                                     t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
                                     tbl[s0 + 1, col] = t1
-                                if two:
-                                    t0b = tbl[s0b, col]
-                                    if t0b != t0b:
-                                        lo0 = max(blo, -K)
-                                        t0b = _block_min(J_next, pJ, bj, bl, row2 + K, lo0, min(bhi, n2 - K) - lo0)
-                                        tbl[s0b, col] = t0b
-                                    t1b = tbl[s0b + 1, col]
-                                    if t1b != t1b:
-                                        lo1 = max(blo, -K - 1)
-                                        t1b = _block_min(J_next, pJ, bj, bl, row2 + K + 1, lo1,
-                                                         min(bhi, n2 - K - 1) - lo1)
-                                        tbl[s0b + 1, col] = t1b
-                                    lbv = (c - mJ) + min((1.0 - tK) * t0 + tK * t1, (1.0 - tK) * t0b + tK * t1b) - (
-                                        10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + abs(t0b) + abs(t1b) + 1.0))
-                                else:
-                                    lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
-                                        10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+                                lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
+                                    10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
                                 if lbv > 0.0:
                                     nrow += end - i
                                     i = end
                                     continue
-                            if two:
-                                for ii in range(np.uint64(i), np.uint64(end)):
-                                    q = off + ii
-                                    qb = q + un2
-                                    bnd = c + (min(_cell_min(J_next[q], J_next[q + one], tK, pJ[q]),
-                                                   _cell_min(J_next[qb], J_next[qb + one], tK, pJ[qb])) - mJ)
-                                    nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                            else:
-                                for ii in range(np.uint64(i), np.uint64(end)):
-                                    q = off + ii
-                                    bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
-                                    nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                            for ii in range(np.uint64(i), np.uint64(end)):
+                                q = off + ii
+                                bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
+                                nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
                             ncr = _push_run(cr_a, cr_b, ncr, np.uint64(i), np.uint64(end))
                             i = end
                     for i in range(np.uint64(ib), np.uint64(b0)):
