@@ -2,6 +2,7 @@
 # round 12's cnt.py with six more counters: improvements (all, feasible), evaluations at nodes
 # infeasible so far (all, by a phase-0 input, not ok, above the SOC mesh's upper limit: the last two
 # counters were changed between runs, see benchmarks.md); VAR picks the variant
+# (it patches the kernel source of commit 678462b: run it from a worktree of that commit)
 # usage: KD=<empty kernel folder> VAR=recommended python docs/measure/cnt_level.py <cycle> <SOC points>
 import os, sys, tempfile
 os.environ["DDP_KERNEL_DIR"] = os.environ.get("KD", tempfile.mkdtemp())
