@@ -373,49 +373,6 @@ def test_pruning_waits_for_a_running_validate(tmp_path):
     assert pruner.returncode == 0 and f"removed {entry}" in rest and not entry.exists()
 
 
-NUMBA_SOLVE = textwrap.dedent('''
-    from ddp import solve
-    from phev_cosim import MeshSpec, PHEVProblem, load_cycle, load_params
-    prob = PHEVProblem(load_params(), load_cycle("udds").window(0, 30), MeshSpec(n_s=31, n_T=10))
-    sol = solve(prob, engine="numba")
-    print("solved", float(sol.c2g0.min()))
-''')
-
-
-def test_read_only_home_caches_kernels_in_one_reused_folder(tmp_path):
-    """HOME on a read-only file system (and no XDG_CACHE_HOME or DDP_KERNEL_DIR): the kernels go
-    to ``<tmp>/ddp_kernels_<uid>``, a one-line note says so, and a second process adds no file
-    there (it loads the compiled kernels) and leaves no other kernel folder behind."""
-    home = tmp_path / "home"
-    home.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(home)], capture_output=True, text=True)
-    assert r.returncode == 0, f"cannot mount a file system for this test: {r.stderr}"
-    tmp = tmp_path / "tmp"
-    tmp.mkdir()
-    script = tmp_path / "s.py"
-    script.write_text(NUMBA_SOLVE)
-    env = {k: v for k, v in os.environ.items() if k not in ("XDG_CACHE_HOME", "DDP_KERNEL_DIR")}
-    env.update(HOME=str(home), TMPDIR=str(tmp), NUMBA_NUM_THREADS="1")
-    folder = tmp / f"ddp_kernels_{os.getuid()}"
-    try:
-        outs, listings = [], []
-        for _ in range(2):
-            p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
-            assert p.returncode == 0, p.stderr
-            outs.append(p)
-            listings.append(sorted(str(f.relative_to(folder)) for f in folder.rglob("*")))
-    finally:
-        subprocess.run(["umount", str(home)], check=True)
-    for p in outs:
-        notes = [ln for ln in p.stderr.splitlines() if ln.startswith("note:")]
-        assert notes == [f"note: {home / '.cache' / 'ddp' / 'kernels'} cannot be written; numba kernels are cached "
-                         f"in {folder} instead"], p.stderr
-    assert outs[0].stdout == outs[1].stdout
-    assert any(n.endswith(".nbi") for n in listings[0])               # numba's cache index is there
-    assert listings[0] == listings[1]                                 # reused, nothing compiled again
-    assert sorted(f.name for f in tmp.iterdir()) == [folder.name]     # no per-process folder left
-
-
 CHILD_COMPILE = textwrap.dedent('''
     import sys
     import numpy as np
@@ -432,24 +389,56 @@ CHILD_COMPILE = textwrap.dedent('''
 ''')
 
 
-@pytest.mark.parametrize("child", ["works", "broken"])
-def test_a_kernel_not_on_disk_is_compiled_by_a_child_process(tmp_path, child):
-    """A kernel whose machine code is not on disk yet is compiled by a child process, which saves
-    it, and the solving process loads it from disk (a cache hit, no compile of its own). If the
-    child fails, a note names the kernel and the child's error, and the process compiles it
-    itself (a cache miss); the solution equals the NumPy engine's either way."""
+def test_read_only_home_caches_kernels_in_one_reused_folder(tmp_path):
+    """HOME on a read-only file system (and no XDG_CACHE_HOME or DDP_KERNEL_DIR): the kernels go
+    to ``<tmp>/ddp_kernels_<uid>``, a one-line note says so, and a second process adds no file
+    there (it loads the compiled kernels) and leaves no other kernel folder behind. The first
+    process is also the case of a kernel not on disk yet: a child process compiles and saves it,
+    and the solving process loads it (a cache hit, no compile of its own), as the second does."""
+    home = tmp_path / "home"
+    home.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m,ro", "tmpfs", str(home)], capture_output=True, text=True)
+    assert r.returncode == 0, f"cannot mount a file system for this test: {r.stderr}"
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    script = tmp_path / "s.py"
+    script.write_text(CHILD_COMPILE)
+    env = {k: v for k, v in os.environ.items() if k not in ("XDG_CACHE_HOME", "DDP_KERNEL_DIR")}
+    env.update(HOME=str(home), TMPDIR=str(tmp), NUMBA_NUM_THREADS="1")
+    folder = tmp / f"ddp_kernels_{os.getuid()}"
+    try:
+        outs, listings = [], []
+        for _ in range(2):
+            p = subprocess.run([sys.executable, str(script), "works"], capture_output=True, text=True, env=env,
+                               timeout=600)
+            assert p.returncode == 0, p.stderr
+            outs.append(p)
+            listings.append(sorted(str(f.relative_to(folder)) for f in folder.rglob("*")))
+    finally:
+        subprocess.run(["umount", str(home)], check=True)
+    for p in outs:
+        notes = [ln for ln in p.stderr.splitlines() if ln.startswith("note:")]
+        assert notes == [f"note: {home / '.cache' / 'ddp' / 'kernels'} cannot be written; numba kernels are cached "
+                         f"in {folder} instead"], p.stderr
+    assert [p.stdout.split() for p in outs] == [["1", "0", "True"]] * 2     # hits, misses, equal to NumPy
+    assert any(n.endswith(".nbi") for n in listings[0])               # numba's cache index is there
+    assert listings[0] == listings[1]                                 # reused, nothing compiled again
+    assert sorted(f.name for f in tmp.iterdir()) == [folder.name]     # no per-process folder left
+
+
+def test_a_kernel_whose_child_compile_fails_is_compiled_here(tmp_path):
+    """If the child process that compiles a kernel not on disk yet fails, a note names the kernel
+    and the child's error, and the process compiles it itself (a cache miss), saves it, and
+    solves as the NumPy engine does. (The child that works: the read-only home's test above.)"""
     script = tmp_path / "s.py"
     script.write_text(CHILD_COMPILE)
     env = dict(os.environ, DDP_KERNEL_DIR=str(tmp_path / "kernels"), NUMBA_NUM_THREADS="1")
-    p = subprocess.run([sys.executable, str(script), child], capture_output=True, text=True, env=env, timeout=600)
+    p = subprocess.run([sys.executable, str(script), "broken"], capture_output=True, text=True, env=env, timeout=600)
     assert p.returncode == 0, p.stderr
     notes = [ln for ln in p.stderr.splitlines() if ln.startswith("note:")]
-    if child == "works":
-        assert p.stdout.split() == ["1", "0", "True"] and notes == [], p.stderr
-    else:
-        assert p.stdout.split() == ["0", "1", "True"], p.stderr
-        assert notes == ["note: compiling the kernel nearest_kernel in a child process failed (the child was told "
-                         "to fail); compiling it here"], p.stderr
+    assert p.stdout.split() == ["0", "1", "True"], p.stderr
+    assert notes == ["note: compiling the kernel nearest_kernel in a child process failed (the child was told "
+                     "to fail); compiling it here"], p.stderr
     assert any(f.suffix == ".nbi" for f in (tmp_path / "kernels").rglob("*"))     # on disk for the next process
 
 

@@ -105,7 +105,9 @@ def test_cli_report_holds_both_variants_and_exit_codes(tmp_path, capsys):
     res = json.loads((rep / "results.json").read_text())
     assert res["timing"]["solves_run"] == 0 and res["timing"]["replays_run"] == 0
     assert all(r["solve_cached"] and r["replay_cached"] for r in res["runs"])
-    assert main(base + ["--tolerance", "0"]) == 1
+    # the tolerance decides the exit code (one cached mesh and variant suffice to show it)
+    one_mesh = [a if a != "41,81" else "41" for a in base]
+    assert main(one_mesh + ["--variant", "recommended", "--tolerance", "0"]) == 1
 
 
 def test_report_says_not_checked_where_no_check_ran(tmp_path):
