@@ -51,15 +51,13 @@ for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed
 _SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain)).encode()).hexdigest()
 
 
-def _make_fill(tag: str, parallel: bool):
-    """The table fill, compiled on numba's threads or on one. Both flags sit in its closure: numba's
-    disk cache keys a function by its code and closure, not by its compile options, so without
-    them the two compilations of this one loop would load each other's machine code."""
+def _make_fill(tag: str):
+    """The table fill, compiled parallel; the tag sits in its closure, which numba's disk cache
+    keys it by."""
     def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
-        """Every evaluated pair of every row and step (the layout of mechanical_blocks); compiled
-        parallel, the rows on numba's threads (each writes its own slots)."""
+        """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
+        on numba's threads (each writes its own slots)."""
         _ = tag                 # in the closure, so in numba's cache key
-        _p = parallel
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
@@ -126,22 +124,21 @@ def _make_fill(tag: str, parallel: bool):
                     out_b[1, t, r, j] = res[6]
                     out_b[2, t, r, j] = res[7]
 
-    return numba.njit(cache=True, error_model="numpy", parallel=parallel)(fill)
+    return numba.njit(cache=True, error_model="numpy", parallel=True)(fill)
 
 
 def _make_driver(tag: str):
-    # a policy's one-row calls on one thread: waking the pool costs more than such a row
-    fill_rows, fill_row = _make_fill(tag, True), _make_fill(tag, False)
+    fill = _make_fill(tag)
 
     @numba.njit(cache=True, error_model="numpy")
     def one(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g):
         """:func:`pair.pair_step` compiled, for one pair."""
         _ = tag
         return pair.pair_step(par, flags, tab, case, w0, T_e, w_target, v0, a, cos_g, sin_g)
-    return fill_rows, fill_row, one
+    return fill, one
 
 
-_fill, _fill_row, pair_one = _make_driver(_SOURCE_TAG)
+_fill, pair_one = _make_driver(_SOURCE_TAG)
 
 
 def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque,
@@ -154,9 +151,21 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     out_f = np.zeros((len(_FLOAT_FIELDS), n_t, rows, nu))
     out_b = np.zeros((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
     f64 = np.ascontiguousarray
-    (_fill if rows > 1 else _fill_row)(model.par, model.flags, model.tab, f64(v, dtype=float), f64(a, dtype=float),
-          f64(cos_g, dtype=float), f64(sin_g, dtype=float), bool(with_off), f64(w_on, dtype=float),
-          f64(torque, dtype=float), f64(w_target, dtype=float), out_f, out_b)
+    args = (model.par, model.flags, model.tab, f64(v, dtype=float), f64(a, dtype=float), f64(cos_g, dtype=float),
+            f64(sin_g, dtype=float), bool(with_off), f64(w_on, dtype=float), f64(torque, dtype=float),
+            f64(w_target, dtype=float), out_f, out_b)
+    threads = numba.get_num_threads()
+    if rows > 1 or threads == 1:
+        _fill(*args)
+    else:
+        # a policy's one-row calls on one thread: waking the pool costs more than such a row. The
+        # same compiled fill, rather than a serial copy: that second compile of the pair model
+        # took about 4 s in every process of a new installation.
+        numba.set_num_threads(1)
+        try:
+            _fill(*args)
+        finally:
+            numba.set_num_threads(threads)
     out = {name: out_f[i] for i, name in enumerate(_FLOAT_FIELDS)}
     out.update({name: out_b[i] for i, name in enumerate(_BOOL_FIELDS)})
     return out
