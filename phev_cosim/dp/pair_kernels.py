@@ -150,10 +150,11 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     n_t, rows, nu = len(v), int(with_off) + len(w_on), len(torque)
     out_f = np.zeros((len(_FLOAT_FIELDS), n_t, rows, nu))
     out_b = np.zeros((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
-    f64 = np.ascontiguousarray
-    args = (model.par, model.flags, model.tab, f64(v, dtype=float), f64(a, dtype=float), f64(cos_g, dtype=float),
-            f64(sin_g, dtype=float), bool(with_off), f64(w_on, dtype=float), f64(torque, dtype=float),
-            f64(w_target, dtype=float), out_f, out_b)
+    # contiguous and writeable: a read-only array (a grid's values) is a type of its own to numba,
+    # and a second compile of the fill
+    f64 = lambda x: np.require(x, float, ("C", "W"))
+    args = (model.par, model.flags, model.tab, f64(v), f64(a), f64(cos_g), f64(sin_g), bool(with_off), f64(w_on),
+            f64(torque), f64(w_target), out_f, out_b)
     threads = numba.get_num_threads()
     if rows > 1 or threads == 1:
         _fill(*args)
