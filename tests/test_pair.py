@@ -65,6 +65,18 @@ def test_stage_tables_equal_the_numpy_model(variant, cycle):
             assert not np.isnan(a[name].astype(float)).any(), name
 
 
+def test_the_table_fill_compiles_once():
+    """A solve's stage tables (whose engine-speed grid is read-only) and a policy's one-row calls
+    use one compiled fill: each further type signature would be another compile of the whole pair
+    model (about 4 s) in every new process."""
+    from ddp import solve
+    from phev_cosim.dp import pair_kernels
+    prob = PHEVProblem(P, load_cycle("us06").window(280, 300), MeshSpec(n_s=41), RECOMMENDED)
+    solve(prob, engine="numba")
+    prob.mechanical_row(3, 260.0, True)
+    assert len(pair_kernels._fill.signatures) == 1, pair_kernels._fill.signatures
+
+
 def test_mechanical_row_equals_the_numpy_model():
     """The single-state rows of the prediction and replay (compiled when no signals are asked)."""
     cyc = load_cycle("us06").window(280, 300)
