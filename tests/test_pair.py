@@ -196,7 +196,7 @@ def test_a_level_set_solve_does_not_read_blank_pairs():
                             next1_w=st.next1_w, level1=scr(st.level1, -1.0, 1.0), rise2=scr(st.rise2, -0.01, 0.01),
                             rise2_band=st.rise2_band)
 
-    cyc = load_cycle("udds").window(0, 40)
+    cyc = load_cycle("udds").window(20, 60)      # a launch, braking and accelerating again
     for variant in (RECOMMENDED, VARIANTS["interp"]):
         base = solve(PHEVProblem(P, cyc, MeshSpec(n_s=61), variant), engine="numba", store_all_c2g=True)
         assert (~PHEVProblem(P, cyc, MeshSpec(n_s=61), variant).stage(30).feasible).mean() > 0.3   # blank pairs abound

@@ -196,7 +196,7 @@ def cmd_bench(a) -> int:
     params, cycle = _vehicle_and_cycle(a)
     pts, reps = (a.soc_points, a.reps)
     if a.quick:
-        cycle, pts, reps = cycle.window(0, 20), (41,), 1
+        cycle, pts, reps = cycle.window(20, 40), (41,), 1
     cases = cases_for(pts, BENCH_VARIANTS, tuple(a.engines.split(",")), numpy_max=a.numpy_max)
     # --quick is a smoke test: two cases at a time, whose times are not to be read
     df, floor = run_bench(params, cycle, cases, reps=reps, progress=not a.no_progress, at_once=2 if a.quick else 1)
@@ -322,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reps", type=opt.int_at_least(1, "repetitions"), default=1,
                    help="repetitions in alternating order (default 1)")
     p.add_argument("--quick", action="store_true",
-                   help="a tiny mesh (41 SOC points) on a 20 s window only, two cases at a time "
+                   help="a tiny mesh (41 SOC points) on the 20 s from 20 s on only, two cases at a time "
                         "(a smoke test: its times are not to be read)")
     p.add_argument("--case-study-2", action="store_true", help="also Table 4.4: three vs four meshed variables")
     p.add_argument("--out", default="build/bench", help="output folder (default build/bench)")
