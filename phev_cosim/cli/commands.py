@@ -322,7 +322,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reps", type=opt.int_at_least(1, "repetitions"), default=1,
                    help="repetitions in alternating order (default 1)")
     p.add_argument("--quick", action="store_true",
-                   help="a tiny mesh (41 SOC points) on the 20 s from 20 s on only, two cases at a time "
+                   help="a tiny mesh (41 SOC points) on seconds 20-40 of the cycle only, two cases at a time "
                         "(a smoke test: its times are not to be read)")
     p.add_argument("--case-study-2", action="store_true", help="also Table 4.4: three vs four meshed variables")
     p.add_argument("--out", default="build/bench", help="output folder (default build/bench)")
