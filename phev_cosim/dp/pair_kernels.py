@@ -61,12 +61,6 @@ def _make_fill(tag: str):
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
-        # what every pair of a step shares, once per step
-        rd = np.empty((n_t, pair.N_ROAD))
-        for t in range(n_t):
-            road = pair.road_step(par, flags, tab, v[t], a[t], cos_g[t], sin_g[t])
-            for f in range(pair.N_ROAD):
-                rd[t, f] = road[f]
         steer = flags[pair._F_STEER] != 0
         rule = flags[pair._F_LOOKUP]
         R, S, RpS = par[pair._R], par[pair._S], par[pair._RPS]
@@ -107,13 +101,17 @@ def _make_fill(tag: str):
             swi = np.empty(ns)
             sin1 = np.empty(ns, np.bool_)
             for t in range(n_t):
-                wr2 = rd[t, pair._RD_WR2]
+                # what every pair of a step shares, once per row and step, as a tuple: a view of a
+                # row of an array is counted in and out at every pair, which took about a tenth of
+                # the fill (docs/benchmarks.md, speed round 17)
+                rd = pair.road_step(par, flags, tab, v[t], a[t], cos_g[t], sin_g[t])
+                wr2 = rd[pair._RD_WR2]
                 for k in range(ns):
                     # M/G1's speed as pair_step_road computes it, the same expression
                     si[k], swi[k], sin1[k] = pair.speed_axis(tab, pair.MG1, (RpS * sw[k] - R * wr2) / S, rule)
                 for j in range(nj):
                     k = slot[j]
-                    res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd[t], ws[j],
+                    res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd, ws[j],
                                               fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
