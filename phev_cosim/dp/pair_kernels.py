@@ -41,10 +41,14 @@ def _borrowed(typingctx, arr):
     return arr(arr), codegen
 
 
+# forceinline: LLVM inlines each of these into its caller (the pair model into the fill's loop).
+# Compiled apart and called (the look-ups, the axis searches, the pair model itself), they cost
+# about 30% of the fill's time; numba's own inlining (inline="always") gained as much but compiled
+# for minutes (docs/benchmarks.md, speed round 17)
 for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed_axis, pair.lookup_at, pair.lookup,
             pair.electric, pair.booked_engine_speed, pair.fuel_rate, pair.road_step, pair.pair_step_road,
             pair.pair_step_fuel, pair.pair_step):
-    register_jitable(error_model="numpy")(_fn)
+    register_jitable(error_model="numpy", forceinline=True)(_fn)
 
 #: the pair model's source and the constants it takes from the array model: the compiled
 #: driver's cache key
