@@ -4,6 +4,13 @@ the level-set kernel's bounds.
 Each is the compiled twin of the NumPy rule it names (``ddp.grid.Grid.snap``,
 ``ddp.interp.inner_weights``, ``ddp.interp.lin``) and computes the same numbers; the tests check
 that. Compiled with ``cache=True`` so that a second process loads them from disk.
+
+Two ways of inlining. ``forceinline=True``: compiled once and inlined by LLVM into each caller,
+which keeps the kernels' compile short. ``inline="always"`` (numba inlines the function's own
+code before compiling the caller) only for the three that take arrays in the level-set kernel's
+per-node loops (``blend``, ``cell_min``, ``mask``): inlined by LLVM, the kernel ran 7-8% slower,
+and all eleven inlined by numba, the first solve of a new installation took 18 s longer
+(docs/benchmarks.md, speed round 17).
 """
 import math
 
@@ -177,16 +184,16 @@ def _deal_py(n, nt):
     return out
 
 
-snap_sorted = numba.njit(inline="always", cache=True)(_snap_sorted_py)
+snap_sorted = numba.njit(forceinline=True, cache=True)(_snap_sorted_py)
 deal = numba.njit(cache=True)(_deal_py)
-weights = numba.njit(inline="always", cache=True)(_weights_py)
-lin = numba.njit(inline="always", cache=True)(lin_scalar)
+weights = numba.njit(forceinline=True, cache=True)(_weights_py)
+lin = numba.njit(forceinline=True, cache=True)(lin_scalar)
 blend = numba.njit(inline="always", cache=True)(_blend_py)
 cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
-below = numba.njit(inline="always", cache=True)(_below_py)
+below = numba.njit(forceinline=True, cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
-_block_term = numba.njit(inline="always", cache=True)(_block_term_py)
+_block_term = numba.njit(forceinline=True, cache=True)(_block_term_py)
 block_min = numba.njit(cache=True)(_block_min_py)
-weights_uniform = numba.njit(inline="always", cache=True)(_weights_uniform_py)
-next_run = numba.njit(inline="always", cache=True)(_next_run_py)
-push_run = numba.njit(inline="always", cache=True)(_push_run_py)
+weights_uniform = numba.njit(forceinline=True, cache=True)(_weights_uniform_py)
+next_run = numba.njit(forceinline=True, cache=True)(_next_run_py)
+push_run = numba.njit(forceinline=True, cache=True)(_push_run_py)
