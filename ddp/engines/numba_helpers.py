@@ -7,10 +7,11 @@ that. Compiled with ``cache=True`` so that a second process loads them from disk
 
 Two ways of inlining. ``forceinline=True``: compiled once and inlined by LLVM into each caller,
 which keeps the kernels' compile short. ``inline="always"`` (numba inlines the function's own
-code before compiling the caller) only for the three that take arrays in the level-set kernel's
-per-node loops (``blend``, ``cell_min``, ``mask``): inlined by LLVM, the kernel ran 7-8% slower,
-and all eleven inlined by numba, the first solve of a new installation took 18 s longer
-(docs/benchmarks.md, speed round 17).
+code before compiling the caller) only for three in the level-set kernel's per-node loops:
+``blend`` and ``mask``, which read arrays, and ``cell_min`` beside ``mask``. With ``blend`` (and
+``lin``, ``weights_uniform``) inlined by LLVM the kernel ran 7-8% slower; with all eleven
+inlined by numba, the first solve of a new installation took 18 s longer (docs/benchmarks.md,
+speed round 17).
 """
 import math
 
