@@ -112,6 +112,12 @@ def _dependency_sources(fn, seen=None) -> list[str]:
     return out
 
 
+def _part_options(fn) -> str:
+    """Extra compile options of a kernel part: those in ``numba_kernels.INLINE_PARTS`` are inlined
+    by LLVM into their callers."""
+    return ", forceinline=True" if fn.__name__ in numba_kernels.INLINE_PARTS else ""
+
+
 @cache
 def _compile(template_name: str, inner, inner_global: str):
     """The kernel ``template_name`` of :mod:`numba_kernels` with ``inner`` bound to ``inner_global``."""
@@ -125,10 +131,12 @@ def _compile(template_name: str, inner, inner_global: str):
         ns[inner_global] = inner
         for fn in parts + [getattr(numba_kernels, template_name)]:
             exec(compile(_source(fn), f"<ddp kernel {template_name}>", "exec"), ns)
-            ns[fn.__name__] = (numba.njit(error_model="numpy") if fn in parts else
+            ns[fn.__name__] = (numba.njit(error_model="numpy", forceinline=fn.__name__ in numba_kernels.INLINE_PARTS)
+                               if fn in parts else
                                numba.njit(parallel=True, error_model="numpy"))(ns[fn.__name__])
         return ns[template_name]
-    body = "\n\n".join([f"@numba.njit(error_model=\"numpy\", cache=True)\n{_source(fn)}" for fn in parts] +
+    body = "\n\n".join([f"@numba.njit(error_model=\"numpy\", cache=True{_part_options(fn)})\n{_source(fn)}"
+                         for fn in parts] +
                         [f"@numba.njit(parallel=True, error_model=\"numpy\", cache=True)\n"
                          f"{_source(getattr(numba_kernels, template_name))}"])
     helpers = ", ".join(n for n in numba_kernels.__all__ if not n.endswith("_kernel") and n not in

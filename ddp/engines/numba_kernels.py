@@ -38,6 +38,8 @@ __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
 PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs")}
+#: the parts inlined by LLVM into their callers (``forceinline``)
+INLINE_PARTS = frozenset({"_offer_run"})
 
 
 def _offer_run(u, a, b, c, row, w1, g1, aux_u, x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
