@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import interp
 from . import numba_helpers, numba_kernels
 
 #: bump when the generated modules change shape (their file names carry it)
@@ -113,9 +114,10 @@ def _dependency_sources(fn, seen=None) -> list[str]:
 
 
 def _part_options(fn) -> str:
-    """Extra compile options of a kernel part: those in ``numba_kernels.INLINE_PARTS`` are inlined
-    by LLVM into their callers."""
-    return ", forceinline=True" if fn.__name__ in numba_kernels.INLINE_PARTS else ""
+    """The ``forceinline`` option of a kernel part, always explicit (numba would otherwise take it
+    from the first caller compiled): those in ``numba_kernels.INLINE_PARTS`` are inlined by LLVM
+    into their callers."""
+    return f", forceinline={fn.__name__ in numba_kernels.INLINE_PARTS}"
 
 
 @cache
@@ -147,7 +149,8 @@ def _compile(template_name: str, inner, inner_global: str):
             f"from ddp.engines.numba_kernels import {helpers}  # noqa: F401\n"
             f"from {mod} import {name} as {inner_global}  # noqa: F401\n\n\n{body}")
     # the helpers too: numba's cache of the generated module would not see a change to them
-    deps = "\n".join(_dependency_sources(inner) + [inspect.getsource(numba_kernels), inspect.getsource(numba_helpers)])
+    # (and ddp.interp, whose interpolation and snapping tolerance the helpers inline)
+    deps = "\n".join(_dependency_sources(inner) + [inspect.getsource(m) for m in (numba_kernels, numba_helpers, interp)])
     tag = hashlib.sha256(f"{GENERATOR_VERSION}\n{text}\n{deps}".encode()).hexdigest()[:16]
     path = kernel_dir() / f"ddp_{template_name}_{tag}.py"
     if not path.exists() or path.read_text() != text:

@@ -1,17 +1,19 @@
-"""Small numba functions the kernels inline: snapping, interpolation weights, the level-set blend,
-the level-set kernel's bounds.
+"""Small numba functions the kernels call and mostly inline: snapping, interpolation weights, the
+level-set blend, the level-set kernel's bounds.
 
 Each is the compiled twin of the NumPy rule it names (``ddp.grid.Grid.snap``,
 ``ddp.interp.inner_weights``, ``ddp.interp.lin``) and computes the same numbers; the tests check
 that. Compiled with ``cache=True`` so that a second process loads them from disk.
 
-Two ways of inlining. ``forceinline=True``: compiled once and inlined by LLVM into each caller,
-which keeps the kernels' compile short. ``inline="always"`` (numba inlines the function's own
-code before compiling the caller) only for three in the level-set kernel's per-node loops:
-``blend`` and ``mask``, which read arrays, and ``cell_min`` beside ``mask``. With ``blend`` (and
-``lin``, ``weights_uniform``) inlined by LLVM the kernel ran 7-8% slower; with all eleven
-inlined by numba, the first solve of a new installation took 18 s longer (docs/benchmarks.md,
-speed round 17).
+Two ways of inlining. ``forceinline=True`` (with the kernels' ``error_model="numpy"`` set here:
+compiled apart, a function would take the error model of whichever caller compiles it first):
+compiled once and inlined by LLVM into each caller, which keeps the kernels' compile short.
+``inline="always"`` (numba inlines the function's own code before compiling the caller) for
+three in the level-set kernel's per-node loops, ``blend``, ``cell_min`` and ``mask``: with
+``blend``, ``lin`` and ``weights_uniform`` inlined by LLVM instead the kernel took 3.07-3.14 s
+against 2.74-2.95 s, and with all eleven inlined by numba the first solve of a new installation
+took 18 s longer (docs/benchmarks.md, speed round 17). Why LLVM's inlining was slower there was
+not measured. ``deal`` and ``block_min`` are called, not inlined.
 """
 import math
 
@@ -185,16 +187,16 @@ def _deal_py(n, nt):
     return out
 
 
-snap_sorted = numba.njit(forceinline=True, cache=True)(_snap_sorted_py)
+snap_sorted = numba.njit(forceinline=True, error_model="numpy", cache=True)(_snap_sorted_py)
 deal = numba.njit(cache=True)(_deal_py)
-weights = numba.njit(forceinline=True, cache=True)(_weights_py)
-lin = numba.njit(forceinline=True, cache=True)(lin_scalar)
+weights = numba.njit(forceinline=True, error_model="numpy", cache=True)(_weights_py)
+lin = numba.njit(forceinline=True, error_model="numpy", cache=True)(lin_scalar)
 blend = numba.njit(inline="always", cache=True)(_blend_py)
 cell_min = numba.njit(inline="always", cache=True)(_cell_min_py)
-below = numba.njit(forceinline=True, cache=True)(_below_py)
+below = numba.njit(forceinline=True, error_model="numpy", cache=True)(_below_py)
 mask = numba.njit(inline="always", cache=True)(_mask_py)
-_block_term = numba.njit(forceinline=True, cache=True)(_block_term_py)
+_block_term = numba.njit(forceinline=True, error_model="numpy", cache=True)(_block_term_py)
 block_min = numba.njit(cache=True)(_block_min_py)
-weights_uniform = numba.njit(forceinline=True, cache=True)(_weights_uniform_py)
-next_run = numba.njit(forceinline=True, cache=True)(_next_run_py)
-push_run = numba.njit(forceinline=True, cache=True)(_push_run_py)
+weights_uniform = numba.njit(forceinline=True, error_model="numpy", cache=True)(_weights_uniform_py)
+next_run = numba.njit(forceinline=True, error_model="numpy", cache=True)(_next_run_py)
+push_run = numba.njit(forceinline=True, error_model="numpy", cache=True)(_push_run_py)

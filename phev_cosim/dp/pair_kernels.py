@@ -42,9 +42,9 @@ def _borrowed(typingctx, arr):
 
 
 # forceinline: LLVM inlines each of these into its caller (the pair model into the fill's loop).
-# Compiled apart and called (the look-ups, the axis searches, the pair model itself), they cost
-# about 30% of the fill's time; numba's own inlining (inline="always") gained as much but compiled
-# for minutes (docs/benchmarks.md, speed round 17)
+# Compiled apart and called (the look-ups, the axis searches, the pair model itself), the fill took
+# about 40% longer; numba's own inlining (inline="always") gained less for 20-40 s of compile, or
+# more for 146 s (docs/benchmarks.md, speed round 17)
 for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed_axis, pair.lookup_at, pair.lookup,
             pair.electric, pair.booked_engine_speed, pair.fuel_rate, pair.road_step, pair.pair_step_road,
             pair.pair_step_fuel, pair.pair_step):
@@ -105,9 +105,9 @@ def _make_fill(tag: str):
             swi = np.empty(ns)
             sin1 = np.empty(ns, np.bool_)
             for t in range(n_t):
-                # what every pair of a step shares, once per row and step, as a tuple: a view of a
-                # row of an array is counted in and out at every pair, which took about a tenth of
-                # the fill (docs/benchmarks.md, speed round 17)
+                # what every pair of a step shares, once per row and step, as a tuple rather than a
+                # row view of an array, which numba counts in and out at every pair: the fill took
+                # about 7-9% less (docs/benchmarks.md, speed round 17)
                 rd = pair.road_step(par, flags, tab, v[t], a[t], cos_g[t], sin_g[t])
                 wr2 = rd[pair._RD_WR2]
                 for k in range(ns):
