@@ -1,6 +1,6 @@
 # ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 17)
 # the first solve of a process (which compiles what is not cached), then two warm solves: kernel, stage and a hash
-# usage: NUMBA_CACHE_DIR=<dir> DDP_KERNEL_DIR=<dir> NUMBA_THREADING_LAYER=omp [PYTHONPATH=<worktree>] python docs/measure/kc.py recommended|thesis <SOC points> <cycle>
+# usage: NUMBA_CACHE_DIR=<dir> DDP_KERNEL_DIR=<dir> NUMBA_THREADING_LAYER=omp [PYTHONPATH=<worktree>] python docs/measure/kc.py <variant> <SOC points> <cycle>
 import os, sys, time, hashlib
 import numpy as np
 from phev_cosim.validation.validate import ValidationConfig, problem_for

@@ -1,5 +1,5 @@
 # ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 17)
-# the samples of perf_attr.py's solve window by shared object and by numba function (address ranges of prof_jit.py),
+# the samples of prof_jit.py's solve window by shared object and by numba function (address ranges of prof_jit.py),
 # then the hottest function by 256-byte blocks of its machine code; usage: python docs/measure/perf_attr.py P.data P.json
 import json, sys, bisect, collections, subprocess
 meta = json.load(open(sys.argv[2]))

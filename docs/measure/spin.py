@@ -1,5 +1,6 @@
 # ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 17)
 # a busy loop at SCHED_IDLE for <seconds>; prints blocks of 10,000 iterations per second (run by idle.py)
+# usage: python docs/measure/spin.py <seconds>
 import time, sys, os
 os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 dur = float(sys.argv[1]); t0 = time.perf_counter(); n = 0
