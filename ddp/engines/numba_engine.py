@@ -113,11 +113,11 @@ def _dependency_sources(fn, seen=None) -> list[str]:
     return out
 
 
-def _part_options(fn) -> str:
-    """The ``forceinline`` option of a kernel part, always explicit (numba would otherwise take it
-    from the first caller compiled): those in ``numba_kernels.INLINE_PARTS`` are inlined by LLVM
-    into their callers."""
-    return f", forceinline={fn.__name__ in numba_kernels.INLINE_PARTS}"
+def _inlined(fn) -> bool:
+    """A kernel part's ``forceinline`` option, always given (numba would otherwise take it from the
+    first caller compiled): those in ``numba_kernels.INLINE_PARTS`` are inlined by LLVM into their
+    callers."""
+    return fn.__name__ in numba_kernels.INLINE_PARTS
 
 
 @cache
@@ -133,11 +133,11 @@ def _compile(template_name: str, inner, inner_global: str):
         ns[inner_global] = inner
         for fn in parts + [getattr(numba_kernels, template_name)]:
             exec(compile(_source(fn), f"<ddp kernel {template_name}>", "exec"), ns)
-            ns[fn.__name__] = (numba.njit(error_model="numpy", forceinline=fn.__name__ in numba_kernels.INLINE_PARTS)
+            ns[fn.__name__] = (numba.njit(error_model="numpy", forceinline=_inlined(fn))
                                if fn in parts else
                                numba.njit(parallel=True, error_model="numpy"))(ns[fn.__name__])
         return ns[template_name]
-    body = "\n\n".join([f"@numba.njit(error_model=\"numpy\", cache=True{_part_options(fn)})\n{_source(fn)}"
+    body = "\n\n".join([f"@numba.njit(error_model=\"numpy\", cache=True, forceinline={_inlined(fn)})\n{_source(fn)}"
                          for fn in parts] +
                         [f"@numba.njit(parallel=True, error_model=\"numpy\", cache=True)\n"
                          f"{_source(getattr(numba_kernels, template_name))}"])
