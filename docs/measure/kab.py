@@ -6,6 +6,8 @@
 # NOALIAS_B=1 (with an empty DDP_KERNEL_DIR, so that B compiles here): B's functions compiled with
 # numba's `noalias` flag, which numba otherwise sets only for a parallel loop's body (NOALIAS_B=control:
 # the same steps without the flag); prints how many noalias attributes B's parts' LLVM definitions carry.
+# HELPERS_B=push_run,next_run (with NOALIAS_B=control and a B source that differs from A's): those
+# helpers of ddp/engines/numba_helpers.py inlined by numba (inline="always") in B instead.
 # usage: [KB=<file>] [NOALIAS_B=1 DDP_KERNEL_DIR=<empty folder>] NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <old numba_kernels.py> <cycle> <SOC points> [every k-th step] [rounds] [threads]
 import ast, os, sys, time
 import numpy as np
@@ -86,6 +88,9 @@ if os.environ.get("NOALIAS_B"):
     cpu.CPUTargetOptions.finalize = fin
     _call0(kernels["A"], rec[0][:22] + outs["A"][0])
     switch[0] = os.environ.get("NOALIAS_B") != "control"     # "control": compiled here, without the flag
+    from ddp.engines import numba_helpers
+    for h in filter(None, os.environ.get("HELPERS_B", "").split(",")):
+        kernels["B"].py_func.__globals__["_" + h] = numba.njit(inline="always")(getattr(numba_helpers, f"_{h}_py"))
     _call0(kernels["B"], rec[0][:22] + outs["B"][0])
     switch[0] = False
     for name, mod in list(sys.modules.items()):     # did the flag reach B's parts? noalias in their IR
