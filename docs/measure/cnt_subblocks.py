@@ -10,7 +10,7 @@ import numba; numba.set_num_threads(2)
 import numpy as np
 import ddp.engines.numba_engine as ne
 SB = int(os.environ.get("SB", "8"))
-NAMES = ["visits_open_tested", "fresh_block_closes", f"fresh_sub{SB}_closes", "om_in_open", "om_in_closed_sub(must be 0)", "tests", "open_tests", "edge_visits", "sub_entries", "span_visits", "spans"]
+NAMES = ["visits_open_tested", "fresh_block_closes", f"sub{SB}_closes (entries built at first use)", "om_in_open", "om_in_closed_sub(must be 0)", "tests", "open_tests", "edge_visits", "sub_entries", "span_visits", "spans"]
 R = [
  ("seed, use_seed, out_J, out_L, out_pol, out_evals):", "seed, use_seed, out_J, out_L, out_pol, out_evals, out_cnt):"),
  ("        for o in range(n_ord):\n            u = order[o]\n", "        cn = np.zeros(16, np.int64)\n        for o in range(n_ord):\n            u = order[o]\n"),
