@@ -120,22 +120,12 @@ def _inlined(fn) -> bool:
     return fn.__name__ in numba_kernels.INLINE_PARTS
 
 
-def _part_options(fn) -> dict:
-    """A kernel part's numba options: the kernels' error model, :func:`_inlined`, and for those
-    in ``numba_kernels.PARALLEL_PARTS`` numba's parallel pipeline with every transformation off
-    (the kernel's loop body: as fast as written into the loop, docs/benchmarks.md, speed round 18)."""
-    opts = {"error_model": "numpy", "forceinline": _inlined(fn)}
-    if fn.__name__ in numba_kernels.PARALLEL_PARTS:
-        opts["parallel"] = dict(numba_kernels.NO_TRANSFORMS)
-    return opts
-
-
 @cache
 def _compile(template_name: str, inner, inner_global: str):
     """The kernel ``template_name`` of :mod:`numba_kernels` with ``inner`` bound to ``inner_global``."""
     import numba
-    # the kernel's parts first (compiled apart: a smaller parallel loop body compiles several times
-    # faster), then the kernel itself
+    # the kernel's plain parts first (compiled by numba's plain pipeline: a smaller parallel loop
+    # body compiles several times faster), then the kernel itself
     parts = [getattr(numba_kernels, n) for n in numba_kernels.PARTS.get(template_name, ())]
     where = _importable(inner)
     if where is None:                      # not importable by name: compile in memory, no disk cache
@@ -143,13 +133,12 @@ def _compile(template_name: str, inner, inner_global: str):
         ns[inner_global] = inner
         for fn in parts + [getattr(numba_kernels, template_name)]:
             exec(compile(_source(fn), f"<ddp kernel {template_name}>", "exec"), ns)
-            ns[fn.__name__] = (numba.njit(**_part_options(fn))
+            ns[fn.__name__] = (numba.njit(error_model="numpy", forceinline=_inlined(fn))
                                if fn in parts else
                                numba.njit(parallel=True, error_model="numpy"))(ns[fn.__name__])
         return ns[template_name]
-    def decorator(fn) -> str:
-        return "@numba.njit(" + ", ".join(f"{k}={v!r}" for k, v in {**_part_options(fn), "cache": True}.items()) + ")"
-    body = "\n\n".join([f"{decorator(fn)}\n{_source(fn)}" for fn in parts] +
+    body = "\n\n".join([f"@numba.njit(error_model=\"numpy\", cache=True, forceinline={_inlined(fn)})\n{_source(fn)}"
+                         for fn in parts] +
                         [f"@numba.njit(parallel=True, error_model=\"numpy\", cache=True)\n"
                          f"{_source(getattr(numba_kernels, template_name))}"])
     helpers = ", ".join(n for n in numba_kernels.__all__ if not n.endswith("_kernel") and n not in

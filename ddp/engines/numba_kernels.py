@@ -32,20 +32,14 @@ inner_level = None
 BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
-           "_rebuild_runs", "_level_node", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
+           "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
            "_mask", "_next_run", "_push_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
-#: the parts each kernel's generated module compiles beside it (numba's plain pipeline, but for
-#: ``PARALLEL_PARTS``)
-PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs", "_level_node")}
+#: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
+PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs")}
 #: the parts inlined by LLVM into their callers (``forceinline``)
 INLINE_PARTS = frozenset({"_offer_run"})
-#: the parts compiled through numba's parallel pipeline with every parallel transformation off
-PARALLEL_PARTS = frozenset({"_level_node"})
-#: numba's ``parallel`` option for those: the pipeline, none of its transformations
-NO_TRANSFORMS = {"comprehension": False, "reduction": False, "inplace_binop": False, "setitem": False,
-                 "numpy": False, "stencil": False, "fusion": False, "prange": False}
 
 
 def _offer_run(u, a, b, c, row, w1, g1, aux_u, x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
@@ -416,204 +410,188 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     ncol = (n2 + BW - 1) // BW
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
-        _level_node(deal[jd], cost, feas, valid, next1, next1_w, level1, aux, rise, rband, local, floor2, low2, x2vals,
-                    tab, J_next, L_next, uniform, x0, dx, seed, use_seed, out_J, out_L, out_pol, out_evals, lmin, jmin,
-                    marJ, pJ, inv_dx, emesh, f0, f1, ncol)
-
-
-def _level_node(i1, cost, feas, valid, next1, next1_w, level1, aux, rise, rband, local, floor2, low2, x2vals, tab,
-                J_next, L_next, uniform, x0, dx, seed, use_seed, out_J, out_L, out_pol, out_evals, lmin, jmin, marJ,
-                pJ, inv_dx, emesh, f0, f1, ncol):
-    """The level-set kernel's work for outer node ``i1`` (:func:`level_kernel`'s docstring): its
-    inputs' bounds and order, the guess, then each input on the nodes it may still change, into
-    the outputs' entries of that node. The kernel's parallel loop calls it once per node. Compiled
-    through numba's parallel pipeline with its transformations off (``PARALLEL_PARTS``) it runs as
-    fast as the same code written into the loop, and the kernel compiles in 35-36 s against 39-42
-    s; by the plain pipeline it runs 1.2x slower (docs/benchmarks.md, speed round 18)."""
-    nu = cost.shape[1]
-    n2 = x2vals.shape[0]
-    n1n = J_next.shape[0] // n2
-    base = i1 * n2
-    evals = 0                                # (state, input) pairs evaluated, for benchmarks
-    om = np.zeros(n2, np.bool_)
-    LL = np.empty(nu)
-    LJ = np.empty(nu)
-    phase = np.empty(nu)
-    order = np.empty(nu, np.int64)
-    n_ord = _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order)
-    bj = np.full(n2, np.inf)
-    bl = np.full(n2, np.inf)
-    arg = np.zeros(n2, np.int64)
-    jj = np.zeros(n2, np.int64)
-    tw = np.zeros(n2)
-    x2n = np.empty(n2)
-    ok = np.empty(n2, np.bool_)
-    g = np.empty(n2)
-    seg_a = np.empty(n2 // 2 + 1, np.int64)
-    seg_b = np.empty(n2 // 2 + 1, np.int64)
-    seg_a[0], seg_b[0] = 0, n2
-    seg_a2 = np.empty(n2 // 2 + 1, np.int64)
-    seg_b2 = np.empty(n2 // 2 + 1, np.int64)
-    nseg = 1
-    rm = np.ones(n2, np.bool_)
-    cr_a = np.empty(n2 + 1, np.uint64)
-    cr_b = np.empty(n2 + 1, np.uint64)
-    one = np.uint64(1)
-    un2 = np.uint64(n2)
-    covered = n2                             # nodes in the runs seg_a/seg_b
-    tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol)
-    if use_seed:
-        evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
-                            uniform, x0, dx, x2n, ok, g, jj, tw, bl, bj, arg)
-    for o in range(n_ord):
-        u = order[o]
-        ll, lj = LL[u], LJ[u]
-        rowf = ll <= 0.0
-        c = cost[i1, u]
-        r1 = next1[i1, u]
-        row = r1 * n2
-        w1 = next1_w[i1, u]
-        g1 = level1[i1, u]
-        near = local and w1 == 0.0 and rowf
-        mJ = marJ[r1]
-        if near:
-            b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
-            b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
-        else:
-            b_lo, b_hi = -np.inf, -np.inf
-        # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
-        # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
-        nrow = 0
-        ncr = 0
-        for s in range(nseg):
-            pa = seg_a[s]
-            pb = seg_b[s]
-            bnd_i = pa // rband                 # one division per run, not per piece
-            bend = (bnd_i + 1) * rband
-            while pa < pb:
-                # one piece of the run per band of the rise bound (one band without it)
-                a0 = pa
-                b0 = min(pb, bend)
-                pa = b0
-                dh = rise[i1, u, bnd_i] if local else 0.0
-                lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
-                if near:
-                    # the local bound at node i on a uniform mesh: at position i + sh (sh >= the
-                    # true offset)
-                    sh = dh * inv_dx + 1e-8 + emesh + 1e-9
-                    K = int(math.floor(sh))
-                    tK = sh - K
-                    s0 = rowslot[r1] * nK + (K - kmin)
-                else:
-                    K, tK, s0 = 0, 0.0, 0
-                ia = min(max(a0, -K), b0) if near else b0
-                ib = max(min(b0, n2 - 1 - K), ia) if near else b0
-                for i in range(np.uint64(a0), np.uint64(ia)):
-                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                if ia > a0:
-                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))
-                if ib > ia:
-                    off = np.uint64(row + K)
-                    i = ia
-                    while i < ib:
-                        # the block of node i: the nodes of its BW-block within f0..f1-1, or
-                        # a run of nodes that no input makes feasible below f0 or from f1 on
-                        # (no table)
-                        if i < f0:
-                            blo, bhi, col = 0, f0, -1
-                        elif i < f1:
-                            col = i // BW
-                            blo = max(col * BW, f0)
-                            bhi = min(col * BW + BW, f1)
-                        else:
-                            blo, bhi, col = f1, n2, -1
-                        end = min(bhi, ib)
-                        if col >= 0:
-                            # the block's table bound first (see the docstring); an entry of
-                            # shift K covers the block's nodes whose shifted node is in the
-                            # row, a superset of any piece of the block this loop takes
-                            t0 = tbl[s0, col]
-                            if t0 != t0:
-                                lo0 = max(blo, -K)
-                                t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)
-                                tbl[s0, col] = t0
-                            t1 = tbl[s0 + 1, col]
-                            if t1 != t1:
-                                lo1 = max(blo, -K - 1)
-                                t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
-                                tbl[s0 + 1, col] = t1
-                            lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
-                                10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
-                            if lbv > 0.0:
-                                nrow += end - i
-                                i = end
-                                continue
-                        for ii in range(np.uint64(i), np.uint64(end)):
-                            q = off + ii
-                            bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
-                            nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(i), np.uint64(end))
-                        i = end
-                for i in range(np.uint64(ib), np.uint64(b0)):
-                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                if b0 > ib:
-                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ib), np.uint64(b0))
-                bnd_i += 1
-                bend += rband
-        if nrow == 0:
-            break                         # the row-open sets only shrink: nothing can change
-        for s in range(ncr):
-            ua0 = cr_a[s]
-            ub0 = cr_b[s]
-            a = ua0
-            while a < ub0:
-                a, b = _next_run(om, a, ub0)
-                if a == ub0:
-                    break
-                # _offer_run's evaluation, written out: as a call, compiled by numba's plain
-                # pipeline, it made the kernel 1.3x slower (docs/benchmarks.md, speed round 10)
-                inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
-                evals += np.int64(b - a)
-                if uniform:
-                    for i2 in range(a, b):
-                        jj[i2], tw[i2] = _weights_uniform(x2n[i2], x0, dx, n2)
-                else:
-                    for i2 in range(a, b):
-                        jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
-                for i2 in range(a, b):
-                    if not ok[i2]:
-                        continue
-                    j = np.uint64(row + jj[i2])
-                    t = tw[i2]
-                    lv = _blend(L_next, j, t, w1, un2)
-                    gi = g[i2] if g[i2] > g1 else g1
-                    lc = gi if gi > lv else lv
-                    if lc <= 0.0:
-                        jc = c + _blend(J_next, j, t, w1, un2)
-                        # both feasible: cost decides, then the lower input
-                        if not (bl[i2] > 0.0) and not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
-                            continue
-                    elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
-                        jc = c + _blend(J_next, j, t, w1, un2)
+        i1 = deal[jd]
+        base = i1 * n2
+        evals = 0                                # (state, input) pairs evaluated, for benchmarks
+        om = np.zeros(n2, np.bool_)
+        LL = np.empty(nu)
+        LJ = np.empty(nu)
+        phase = np.empty(nu)
+        order = np.empty(nu, np.int64)
+        n_ord = _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order)
+        bj = np.full(n2, np.inf)
+        bl = np.full(n2, np.inf)
+        arg = np.zeros(n2, np.int64)
+        jj = np.zeros(n2, np.int64)
+        tw = np.zeros(n2)
+        x2n = np.empty(n2)
+        ok = np.empty(n2, np.bool_)
+        g = np.empty(n2)
+        seg_a = np.empty(n2 // 2 + 1, np.int64)
+        seg_b = np.empty(n2 // 2 + 1, np.int64)
+        seg_a[0], seg_b[0] = 0, n2
+        seg_a2 = np.empty(n2 // 2 + 1, np.int64)
+        seg_b2 = np.empty(n2 // 2 + 1, np.int64)
+        nseg = 1
+        rm = np.ones(n2, np.bool_)
+        cr_a = np.empty(n2 + 1, np.uint64)
+        cr_b = np.empty(n2 + 1, np.uint64)
+        one = np.uint64(1)
+        un2 = np.uint64(n2)
+        covered = n2                             # nodes in the runs seg_a/seg_b
+        tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol)
+        if use_seed:
+            evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
+                                uniform, x0, dx, x2n, ok, g, jj, tw, bl, bj, arg)
+        for o in range(n_ord):
+            u = order[o]
+            ll, lj = LL[u], LJ[u]
+            rowf = ll <= 0.0
+            c = cost[i1, u]
+            r1 = next1[i1, u]
+            row = r1 * n2
+            w1 = next1_w[i1, u]
+            g1 = level1[i1, u]
+            near = local and w1 == 0.0 and rowf
+            mJ = marJ[r1]
+            if near:
+                b_lo = c + _below(x0 - dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
+                b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
+            else:
+                b_lo, b_hi = -np.inf, -np.inf
+            # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
+            # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
+            nrow = 0
+            ncr = 0
+            for s in range(nseg):
+                pa = seg_a[s]
+                pb = seg_b[s]
+                bnd_i = pa // rband                 # one division per run, not per piece
+                bend = (bnd_i + 1) * rband
+                while pa < pb:
+                    # one piece of the run per band of the rise bound (one band without it)
+                    a0 = pa
+                    b0 = min(pb, bend)
+                    pa = b0
+                    dh = rise[i1, u, bnd_i] if local else 0.0
+                    lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
+                    if near:
+                        # the local bound at node i on a uniform mesh: at position i + sh (sh >= the
+                        # true offset)
+                        sh = dh * inv_dx + 1e-8 + emesh + 1e-9
+                        K = int(math.floor(sh))
+                        tK = sh - K
+                        s0 = rowslot[r1] * nK + (K - kmin)
                     else:
-                        continue
-                    bl[i2] = lc
-                    bj[i2] = jc
-                    arg[i2] = u
-                a = b
-        if 4 * nrow < 3 * covered:
-            # the runs of row-open nodes, for the inputs after this one (their row-open sets
-            # are subsets of this input's)
-            # into the spare buffers: a run can split in several, so writing in place would
-            # overwrite runs not yet read
-            m = _rebuild_runs(rm, seg_a, seg_b, nseg, seg_a2, seg_b2)
-            seg_a, seg_a2 = seg_a2, seg_a
-            seg_b, seg_b2 = seg_b2, seg_b
-            nseg = m
-            covered = nrow
-    ubase = np.uint64(base)
-    for i2 in range(np.uint64(n2)):
-        out_J[ubase + i2] = bj[i2]
-        out_L[ubase + i2] = bl[i2]
-        out_pol[ubase + i2] = arg[i2]
-    out_evals[i1] = evals
+                        K, tK, s0 = 0, 0.0, 0
+                    ia = min(max(a0, -K), b0) if near else b0
+                    ib = max(min(b0, n2 - 1 - K), ia) if near else b0
+                    for i in range(np.uint64(a0), np.uint64(ia)):
+                        nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                    if ia > a0:
+                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))
+                    if ib > ia:
+                        off = np.uint64(row + K)
+                        i = ia
+                        while i < ib:
+                            # the block of node i: the nodes of its BW-block within f0..f1-1, or
+                            # a run of nodes that no input makes feasible below f0 or from f1 on
+                            # (no table)
+                            if i < f0:
+                                blo, bhi, col = 0, f0, -1
+                            elif i < f1:
+                                col = i // BW
+                                blo = max(col * BW, f0)
+                                bhi = min(col * BW + BW, f1)
+                            else:
+                                blo, bhi, col = f1, n2, -1
+                            end = min(bhi, ib)
+                            if col >= 0:
+                                # the block's table bound first (see the docstring); an entry of
+                                # shift K covers the block's nodes whose shifted node is in the
+                                # row, a superset of any piece of the block this loop takes
+                                t0 = tbl[s0, col]
+                                if t0 != t0:
+                                    lo0 = max(blo, -K)
+                                    t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)
+                                    tbl[s0, col] = t0
+                                t1 = tbl[s0 + 1, col]
+                                if t1 != t1:
+                                    lo1 = max(blo, -K - 1)
+                                    t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
+                                    tbl[s0 + 1, col] = t1
+                                lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
+                                    10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+                                if lbv > 0.0:
+                                    nrow += end - i
+                                    i = end
+                                    continue
+                            for ii in range(np.uint64(i), np.uint64(end)):
+                                q = off + ii
+                                bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
+                                nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                            ncr = _push_run(cr_a, cr_b, ncr, np.uint64(i), np.uint64(end))
+                            i = end
+                    for i in range(np.uint64(ib), np.uint64(b0)):
+                        nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
+                    if b0 > ib:
+                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ib), np.uint64(b0))
+                    bnd_i += 1
+                    bend += rband
+            if nrow == 0:
+                break                         # the row-open sets only shrink: nothing can change
+            for s in range(ncr):
+                ua0 = cr_a[s]
+                ub0 = cr_b[s]
+                a = ua0
+                while a < ub0:
+                    a, b = _next_run(om, a, ub0)
+                    if a == ub0:
+                        break
+                    # _offer_run's evaluation, written out: as a call, compiled by numba's plain
+                    # pipeline, it made the kernel 1.3x slower (docs/benchmarks.md, speed round 10)
+                    inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)
+                    evals += np.int64(b - a)
+                    if uniform:
+                        for i2 in range(a, b):
+                            jj[i2], tw[i2] = _weights_uniform(x2n[i2], x0, dx, n2)
+                    else:
+                        for i2 in range(a, b):
+                            jj[i2], tw[i2] = _weights(x2vals, x2n[i2], uniform, x0, dx)
+                    for i2 in range(a, b):
+                        if not ok[i2]:
+                            continue
+                        j = np.uint64(row + jj[i2])
+                        t = tw[i2]
+                        lv = _blend(L_next, j, t, w1, un2)
+                        gi = g[i2] if g[i2] > g1 else g1
+                        lc = gi if gi > lv else lv
+                        if lc <= 0.0:
+                            jc = c + _blend(J_next, j, t, w1, un2)
+                            # both feasible: cost decides, then the lower input
+                            if not (bl[i2] > 0.0) and not (jc < bj[i2] or (jc == bj[i2] and u < arg[i2])):
+                                continue
+                        elif bl[i2] > 0.0 and (lc < bl[i2] or (lc == bl[i2] and u < arg[i2])):
+                            jc = c + _blend(J_next, j, t, w1, un2)
+                        else:
+                            continue
+                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
+                    a = b
+            if 4 * nrow < 3 * covered:
+                # the runs of row-open nodes, for the inputs after this one (their row-open sets
+                # are subsets of this input's)
+                # into the spare buffers: a run can split in several, so writing in place would
+                # overwrite runs not yet read
+                m = _rebuild_runs(rm, seg_a, seg_b, nseg, seg_a2, seg_b2)
+                seg_a, seg_a2 = seg_a2, seg_a
+                seg_b, seg_b2 = seg_b2, seg_b
+                nseg = m
+                covered = nrow
+        ubase = np.uint64(base)
+        for i2 in range(np.uint64(n2)):
+            out_J[ubase + i2] = bj[i2]
+            out_L[ubase + i2] = bl[i2]
+            out_pol[ubase + i2] = arg[i2]
+        out_evals[i1] = evals

@@ -6,8 +6,6 @@
 # NOALIAS_B=1 (with an empty DDP_KERNEL_DIR, so that B compiles here): B's functions compiled with
 # numba's `noalias` flag, which numba otherwise sets only for a parallel loop's body (NOALIAS_B=control:
 # the same steps without the flag); prints how many noalias attributes B's parts' LLVM definitions carry.
-# PARPIPE_B=_level_node: that part of B compiled through numba's parallel pipeline with every
-# parallel transformation off (parallel={...: False}) instead of the plain one.
 # HELPERS_B=push_run,next_run (with NOALIAS_B=control and a B source that differs from A's): those
 # helpers of ddp/engines/numba_helpers.py inlined by numba (inline="always") in B instead.
 # usage: [KB=<file>] [NOALIAS_B=1 DDP_KERNEL_DIR=<empty folder>] NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <old numba_kernels.py> <cycle> <SOC points> [every k-th step] [rounds] [threads]
@@ -42,10 +40,6 @@ def sources(path):
 pb = problem_for(ValidationConfig(cycle=cycle), VARIANTS["recommended"], n_s)
 kernels = {}
 src0 = ne._source
-inl0 = ne._inlined
-PARPIPE = set(filter(None, os.environ.get("PARPIPE_B", "").split(",")))
-OFF = ("{'comprehension': False, 'reduction': False, 'inplace_binop': False, 'setitem': False, "
-       "'numpy': False, 'stencil': False, 'fusion': False, 'prange': False}")
 inline0 = numba_kernels.INLINE_PARTS
 parts0 = numba_kernels.PARTS
 for tag, srcs in (("A", sources(old_path)), ("B", sources(os.environ.get("KB", numba_kernels.__file__)))):
@@ -59,10 +53,7 @@ for tag, srcs in (("A", sources(old_path)), ("B", sources(os.environ.get("KB", n
     ne._compile.cache_clear()
     numba_kernels.INLINE_PARTS = srcs.get("INLINE_PARTS", inline0)
     numba_kernels.PARTS = srcs.get("PARTS", parts0)
-    if tag == "B" and PARPIPE and not hasattr(ne, "_part_options"):   # (before the package had PARALLEL_PARTS)
-        ne._inlined = lambda fn: f"{inl0(fn)}, parallel={OFF}" if fn.__name__ in PARPIPE else inl0(fn)
     kernels[tag] = ne.make_level_kernel(pb.inner_numba_level)
-    ne._inlined = inl0
 ne._compile.cache_clear()
 numba_kernels.INLINE_PARTS = inline0
 numba_kernels.PARTS = parts0
