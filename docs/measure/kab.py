@@ -100,7 +100,6 @@ if os.environ.get("NOALIAS_B"):
                 for ir in d.inspect_llvm().values():
                     heads = [l for l in ir.splitlines() if l.startswith("define") and part in l]
                     print(f"B's {part}: {sum(h.count('noalias') for h in heads)} noalias in {len(heads)} definitions", flush=True)
-tot = {t: 0.0 for t in kernels}
 for k in kernels.values():                          # load/compile both before timing
     _call0(k, rec[0][:22] + outs["A"][0])
 for rnd in range(rounds):
