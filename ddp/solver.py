@@ -14,7 +14,7 @@ from .engines.numpy_engine import step_numpy, step_numpy_level
 from .memory import PartitionPlan, default_budget, plan_partitions
 from .problem import SeparableProblem
 from .solution import Solution, policy_dtype
-from .steps import WINDOW_BYTES, RowFile, StepStore
+from .steps import WINDOW_BYTES, RowFile, StepStore, fresh_array
 
 ENGINES = ("numba", "numpy")
 
@@ -79,7 +79,7 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
     folder = Path(stream_to) if stream else None
     if stream:
         folder.mkdir(parents=True, exist_ok=True)
-    policy = RowFile(folder / "policy.npy", (N, n_states), pdt) if stream else np.empty((N, n_states), dtype=pdt)
+    policy = RowFile(folder / "policy.npy", (N, n_states), pdt) if stream else fresh_array((N, n_states), pdt)
     c2g_all = StepStore(N + 1, n1, n2, "f32", folder / "c2g.npy" if stream else None) if store_all_c2g else None
     feas_bits = None
     if store_feasible:

@@ -20,6 +20,7 @@ each one window after the other), so a process holds at most one window per file
 """
 from __future__ import annotations
 
+import mmap
 import os
 from pathlib import Path
 
@@ -189,6 +190,41 @@ def _encode_level16():
     return _ENCODER[0]
 
 
+#: arrays from this size on have their pages written once on numba's threads when allocated
+TOUCH_BYTES = 4 * 2**20
+_TOUCH = []
+
+
+def _touch_pages():
+    """The compiled first-touch loop (compiled on first use, cached on disk): one byte of every
+    ``page`` bytes of ``b`` and its last byte set to 0, the pages split among numba's threads."""
+    if not _TOUCH:
+        import numba
+
+        def touch(b, page):
+            n = b.shape[0]
+            for p in numba.prange(n // page):
+                b[p * page] = 0
+            if n > 0:
+                b[n - 1] = 0
+        _TOUCH.append(numba.njit(cache=True, parallel=True)(touch))
+    return _TOUCH[0]
+
+
+def fresh_array(shape: tuple[int, ...], dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` whose memory is first written on numba's threads, in one go.
+
+    A solve fills its per-step storage row by row from one thread. On the virtual machines this
+    project is measured on, memory a process touches for the first time cost about 2.3-2.5 s per
+    GB written that way, and about half of that when touched from two threads
+    (docs/benchmarks.md, speed round 19); elsewhere a first touch is cheap and this costs little.
+    The contents stay undefined, as with ``np.empty``."""
+    a = np.empty(shape, dtype)
+    if a.nbytes >= TOUCH_BYTES:
+        _touch_pages()(a.reshape(-1).view(np.uint8), mmap.PAGESIZE)
+    return a
+
+
 class StepStore:
     """Values of ``n_rows`` steps over ``n_states = n1 * n2`` states, coded by ``kind``; with
     ``path`` the codes are streamed to that ``.npy`` file (a :class:`RowFile`) instead of held
@@ -199,7 +235,8 @@ class StepStore:
             raise ValueError(f"StepStore kind: expected one of {KINDS}, got {kind!r}")
         self.kind, self.n1, self.n2 = kind, n1, n2
         dtype = np.float32 if kind == "f32" else np.uint16
-        self.codes = np.empty((n_rows, n1 * n2), dtype) if path is None else RowFile(path, (n_rows, n1 * n2), dtype)
+        self.codes = fresh_array((n_rows, n1 * n2), dtype) if path is None else \
+            RowFile(path, (n_rows, n1 * n2), dtype)
         if kind == "f32":
             self.scale = self.scale2 = None
         else:

@@ -238,3 +238,28 @@ def test_level16_codes_keep_the_sign_and_the_value_to_half_a_step():
     err = np.abs(np.where(fin, back - v, 0.0))
     # a value > 0 below one step is coded as one step, to keep its sign
     assert np.all(err <= (0.5 * neg_step + np.where(v < pos_step, 1.0, 0.5) * pos_step) * (1 + 1e-12))
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * ddp.steps.mmap.PAGESIZE
+
+
+def test_fresh_array_is_resident_before_it_is_written():
+    """A store-sized array from ``fresh_array`` is resident (every page touched) as it is
+    returned, where ``np.empty``'s is not; small arrays are left to ``np.empty``; the shape and
+    dtype are the ones asked for."""
+    n = 64 * 2**20
+    control = _rss_bytes()
+    plain = np.empty(n // 4, np.float32)
+    grew_plain = _rss_bytes() - control
+    before = _rss_bytes()
+    a = ddp.steps.fresh_array((n // 4 // 1000, 1000), np.float32)
+    grew = _rss_bytes() - before
+    assert a.shape == (n // 4 // 1000, 1000) and a.dtype == np.float32 and a.flags.c_contiguous
+    assert grew >= 0.95 * a.nbytes, f"{grew} of {a.nbytes} bytes resident"
+    assert grew_plain < 0.05 * plain.nbytes
+    odd = ddp.steps.fresh_array((ddp.steps.TOUCH_BYTES + 4097,), np.uint8)     # not a whole number of pages
+    assert odd.shape == (ddp.steps.TOUCH_BYTES + 4097,)
+    small = ddp.steps.fresh_array((3, 5), np.uint16)
+    assert small.shape == (3, 5) and small.dtype == np.uint16
