@@ -76,6 +76,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
         plan_partitions(n_states, 1, fixed, budget, bytes_per_pair=64)
         plan = PartitionPlan(n_states, nu, budget, fixed, 64, 1, n_states)
 
+    # from here on the solve's own figures: the storage's first touch (fresh_array) is counted
+    rss0 = _rss_peak_bytes()
+    t0 = time.perf_counter()
     folder = Path(stream_to) if stream else None
     if stream:
         folder.mkdir(parents=True, exist_ok=True)
@@ -110,10 +113,8 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             if store_all_c2g else None
         if level_all is not None:
             level_all.put(N, level)
-    rss0 = _rss_peak_bytes()
     t_stage = t_kernel = 0.0
     evaluated = 0 if engine == "numba" else N * n_states * nu      # the array method evaluates every pair
-    t0 = time.perf_counter()
     steps = range(N - 1, -1, -1)
     bar = None
     if progress:
