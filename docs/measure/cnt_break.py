@@ -1,15 +1,15 @@
 # ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 19)
-# A counting copy of the level-set kernel (the recommended DDP): of the inputs the loop takes, how many
-# leave no node inside the block bound's range row-open (exactly, by the row bounds), and how many of
-# those also leave every row-open node beyond it final (at its level floor, its choice's index below
-# every later input's): inputs an exact early stop could skip.
+# A counting copy of the level-set kernel (the recommended DDP, or VAR=interp): of the inputs the loop takes, how many
+# leave no node inside the block bound's range row-open (exactly, by the row bounds), and how many of those also leave
+# every row-open node beyond it final: inputs an exact early stop could skip; and (the last five counts, added for the
+# second table of docs/benchmarks.md, speed round 19) how the kernel's own row-open count is made up.
 # usage: NUMBA_THREADING_LAYER=omp python docs/measure/cnt_break.py <cycle> <SOC points>
 import os, sys, tempfile
 os.environ["DDP_KERNEL_DIR"] = os.environ.get("KD", tempfile.mkdtemp())
 import numba; numba.set_num_threads(2)
 import numpy as np
 import ddp.engines.numba_engine as ne
-NAMES = ["ordered", "taken", "no_inrange_open", "and_edges_final", "phase0_taken", "inrange_open_nodes", "nseg_sum", "rebuilds"]
+NAMES = ["ordered", "taken", "no_inrange_open", "and_edges_final", "phase0_taken", "inrange_open_nodes", "nseg_sum", "rebuilds", "rebuild_cond", "nrow_sum", "covered_sum", "near_inputs", "skipped_nodes"]
 R = [
  ("seed, use_seed, out_J, out_L, out_pol, out_evals):", "seed, use_seed, out_J, out_L, out_pol, out_evals, out_cnt):"),
  ("        for o in range(n_ord):\n            u = order[o]\n", """        cn = np.zeros(16, np.int64)
@@ -42,6 +42,9 @@ R = [
                 cn[3] += nf == 0
 """),
  ("                m = _rebuild_runs(rm, seg_a, seg_b, nseg, seg_a2, seg_b2)\n", "                m = _rebuild_runs(rm, seg_a, seg_b, nseg, seg_a2, seg_b2)\n                cn[7] += 1\n"),
+ ("            if 4 * nrow < 3 * covered:\n", "            cn[8] += 4 * nrow < 3 * covered\n            cn[9] += nrow\n            cn[10] += covered\n            if 4 * nrow < 3 * covered:\n"),
+ ("            if nrow == 0:\n", "            cn[11] += near\n            if nrow == 0:\n"),
+ ("                                    nrow += end - i\n", "                                    nrow += end - i\n                                    cn[12] += end - i\n"),
  ("        out_evals[i1] = evals", "        out_evals[i1] = evals\n        for q in range(16):\n            out_cnt[i1, q] = cn[q]"),
 ]
 src0 = ne._source
