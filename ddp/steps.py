@@ -196,17 +196,19 @@ _TOUCH = []
 
 
 def _touch_pages():
-    """The compiled first-touch loop (compiled on first use, cached on disk): one byte of every
-    ``page`` bytes of ``b`` and its last byte set to 0, the pages split among numba's threads."""
+    """The compiled first-touch loop (compiled on first use, cached on disk): bytes ``0, page,
+    2 page, ...`` of ``b`` and its last byte set to 0 (less than a page apart from one to the
+    next, so one in every page ``b`` spans, wherever it starts), split among numba's threads."""
     if not _TOUCH:
         import numba
 
         def touch(b, page):
             n = b.shape[0]
-            for p in numba.prange(n // page):
-                b[p * page] = 0
-            if n > 0:
-                b[n - 1] = 0
+            if n == 0:
+                return
+            for p in numba.prange(n // page + 1):
+                b[min(p * page, n - 1)] = 0
+            b[n - 1] = 0
         _TOUCH.append(numba.njit(cache=True, parallel=True)(touch))
     return _TOUCH[0]
 
@@ -215,8 +217,8 @@ def fresh_array(shape: tuple[int, ...], dtype) -> np.ndarray:
     """``np.empty(shape, dtype)`` whose memory is first written on numba's threads, in one go.
 
     A solve fills its per-step storage row by row from one thread. On the virtual machines this
-    project is measured on, memory a process touches for the first time cost about 2.3-2.5 s per
-    GB written that way, and about half of that when touched from two threads
+    project is measured on, memory a process touches for the first time cost 2.2-2.6 s per GB
+    written that way, and 1.3-1.4 s when touched from two threads
     (docs/benchmarks.md, speed round 19); elsewhere a first touch is cheap and this costs little.
     The contents stay undefined, as with ``np.empty``."""
     a = np.empty(shape, dtype)

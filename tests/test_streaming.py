@@ -263,3 +263,18 @@ def test_fresh_array_is_resident_before_it_is_written():
     assert odd.shape == (ddp.steps.TOUCH_BYTES + 4097,)
     small = ddp.steps.fresh_array((3, 5), np.uint16)
     assert small.shape == (3, 5) and small.dtype == np.uint16
+
+
+def test_first_touch_writes_a_byte_in_every_page_wherever_the_array_starts():
+    """Brute force over sizes and start offsets within a page: each page a byte view spans gets
+    a zero from the touch loop, and no byte outside the view is written."""
+    touch, page = ddp.steps._touch_pages(), 4096
+    for n in (0, 1, page - 1, page, page + 1, 3 * page + 5):
+        for off in (0, 1, page - 1):
+            buf = np.ones(n + 3 * page, np.uint8)
+            b = buf[off:off + n]
+            touch(b, page)
+            addr = b.ctypes.data
+            spanned = {(addr + i) // page for i in range(n)}
+            assert spanned == {(addr + i) // page for i in range(n) if b[i] == 0}, (n, off)
+            assert buf[:off].all() and buf[off + n:].all(), (n, off)
