@@ -8,7 +8,9 @@
 # the same steps without the flag); prints how many noalias attributes B's parts' LLVM definitions carry.
 # HELPERS_B=push_run,next_run (with NOALIAS_B=control and a B source that differs from A's): those
 # helpers of ddp/engines/numba_helpers.py inlined by numba (inline="always") in B instead.
-# usage: [KB=<file>] [NOALIAS_B=1 DDP_KERNEL_DIR=<empty folder>] NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <old numba_kernels.py> <cycle> <SOC points> [every k-th step] [rounds] [threads]
+# VAR=<variant> (added in speed round 20): that variant's problem instead of the recommended DDP's; REC=A (also):
+# the steps are recorded by a solve with A's kernel (for a B that is not exact, timed on A's steps).
+# usage: [VAR=interp] [REC=A] [KB=<file>] [NOALIAS_B=1 DDP_KERNEL_DIR=<empty folder>] NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <old numba_kernels.py> <cycle> <SOC points> [every k-th step] [rounds] [threads]
 import ast, os, sys, time
 import numpy as np
 import numba
@@ -37,7 +39,7 @@ def sources(path):
     return out
 
 
-pb = problem_for(ValidationConfig(cycle=cycle), VARIANTS["recommended"], n_s)
+pb = problem_for(ValidationConfig(cycle=cycle), VARIANTS[os.environ.get("VAR", "recommended")], n_s)
 kernels = {}
 src0 = ne._source
 inline0 = numba_kernels.INLINE_PARTS
@@ -55,8 +57,14 @@ for tag, srcs in (("A", sources(old_path)), ("B", sources(os.environ.get("KB", n
     numba_kernels.PARTS = srcs.get("PARTS", parts0)
     kernels[tag] = ne.make_level_kernel(pb.inner_numba_level)
 ne._compile.cache_clear()
-numba_kernels.INLINE_PARTS = inline0
-numba_kernels.PARTS = parts0
+# the recording solve compiles B (round 20: with B's own parts, which may include one A lacks)
+numba_kernels.INLINE_PARTS = srcs.get("INLINE_PARTS", inline0)
+numba_kernels.PARTS = srcs.get("PARTS", parts0)
+if os.environ.get("REC") == "A":      # (round 20) the recording solve runs A: for a B that is not exact
+    srcA = sources(old_path)
+    ne._source = lambda t: srcA.get(t.__name__) or src0(t)
+    numba_kernels.INLINE_PARTS = srcA.get("INLINE_PARTS", inline0)
+    numba_kernels.PARTS = srcA.get("PARTS", parts0)
 if os.environ.get("NOALIAS_B"):       # B is compiled later, with the flag: the recording solve runs A
     ne._compile_in_child = lambda k, s: False
     srcA = sources(old_path)
