@@ -2,6 +2,7 @@
 bit for bit; the folder format saved, loaded and refused when damaged; today's ``.npz`` as
 before; and a streamed solve's peak RSS that does not grow with the drive."""
 import json
+import mmap
 import subprocess
 import sys
 import textwrap
@@ -242,7 +243,7 @@ def test_level16_codes_keep_the_sign_and_the_value_to_half_a_step():
 
 def _rss_bytes() -> int:
     with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * ddp.steps.mmap.PAGESIZE
+        return int(f.read().split()[1]) * mmap.PAGESIZE
 
 
 def test_fresh_array_is_resident_before_it_is_written():
