@@ -214,16 +214,25 @@ def _touch_pages():
 
 
 def fresh_array(shape: tuple[int, ...], dtype) -> np.ndarray:
-    """``np.empty(shape, dtype)`` whose memory is first written on numba's threads, in one go.
+    """``np.empty(shape, dtype)`` whose memory is first written on numba's threads, in one go,
+    and, from ``TOUCH_BYTES`` on, held in 4 KB pages of a private anonymous mapping.
 
     A solve fills its per-step storage row by row from one thread. On the virtual machines this
-    project is measured on, memory a process touches for the first time cost 2.2-2.6 s per GB
-    written that way, and 1.3-1.4 s when touched from two threads
-    (docs/benchmarks.md, speed round 19); elsewhere a first touch is cheap and this costs little.
-    The contents stay undefined, as with ``np.empty``."""
-    a = np.empty(shape, dtype)
-    if a.nbytes >= TOUCH_BYTES:
-        _touch_pages()(a.reshape(-1).view(np.uint8), mmap.PAGESIZE)
+    project is measured on, memory a process touches for the first time costs far more than
+    writing it again: 2.2-2.6 s per GB in numpy's 2 MB pages from one thread, 1.3-1.4 s from two
+    threads (docs/benchmarks.md, speed round 19), and 0.2-0.5 s per GB in 4 KB pages (speed round
+    21). numpy advises the kernel to use 2 MB pages for every array from 4 MB on; this mapping
+    asks for the small ones instead. Elsewhere a first touch is cheap and this costs little.
+    The contents stay undefined, as with ``np.empty`` (a new mapping is in fact zeros)."""
+    dt = np.dtype(dtype)
+    nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
+    if nbytes < TOUCH_BYTES or not hasattr(mmap, "MAP_PRIVATE"):      # small, or not POSIX
+        return np.empty(shape, dt)
+    buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+    if hasattr(mmap, "MADV_NOHUGEPAGE"):
+        buf.madvise(mmap.MADV_NOHUGEPAGE)        # where huge pages are on for every mapping
+    a = np.frombuffer(buf, dt).reshape(shape)    # the array keeps the mapping alive
+    _touch_pages()(a.reshape(-1).view(np.uint8), mmap.PAGESIZE)
     return a
 
 

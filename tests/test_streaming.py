@@ -266,6 +266,45 @@ def test_fresh_array_is_resident_before_it_is_written():
     assert small.shape == (3, 5) and small.dtype == np.uint16
 
 
+def _mappings_over(lo: int, hi: int) -> list[dict[str, str]]:
+    """The ``/proc/self/smaps`` entries of the mappings that overlap the bytes ``lo..hi-1``: each
+    its range line under ``"range"`` and its ``Key: value`` lines (a mapping that is advised in
+    parts is split in several)."""
+    out = []
+    with open("/proc/self/smaps") as f:
+        for line in f:
+            head = line.split()[0]
+            if "-" in head and ":" not in head:
+                a, b = (int(x, 16) for x in head.split("-"))
+                entry = {"range": line.strip()}
+                if a < hi and lo < b:
+                    out.append(entry)
+            elif ":" in head:
+                key, _, val = line.partition(":")
+                entry[key] = val.strip()
+    return out
+
+
+def test_fresh_array_is_private_writable_memory_in_small_pages():
+    """A store-sized array lives in private anonymous memory (not a shared mapping, which is
+    slower to fault in, and not a file), resident, with no 2 MB pages in it, and it is an
+    ordinary writable array that outlives the names of its buffer."""
+    n = 32 * 2**20
+    a = ddp.steps.fresh_array((n // 8,), np.float64)
+    a[:] = np.arange(a.size)                        # writable, and kept alive by the array alone
+    maps = _mappings_over(a.ctypes.data, a.ctypes.data + a.nbytes)
+    assert maps, "no mapping holds the array"
+    for m in maps:
+        perms, inode = m["range"].split()[1], m["range"].split()[4]
+        assert perms.startswith("rw") and perms[3] == "p", m["range"]
+        assert inode == "0", m["range"]              # anonymous: no file behind it
+        assert m.get("AnonHugePages", "0 kB") == "0 kB", m
+    assert sum(int(m["Rss"].split()[0]) for m in maps) * 1024 >= a.nbytes
+    b = ddp.steps.fresh_array((n // 8,), np.float64)
+    b[:] = -1.0
+    assert a[-1] == a.size - 1 and not np.shares_memory(a, b)
+
+
 def test_first_touch_writes_a_byte_in_every_page_wherever_the_array_starts():
     """Brute force over sizes and start offsets within a page: each page a byte view spans gets
     a zero from the touch loop, and no byte outside the view is written."""
