@@ -221,8 +221,8 @@ def fresh_array(shape: tuple[int, ...], dtype) -> np.ndarray:
     project is measured on, memory a process touches for the first time costs far more than
     writing it again: 2.2-2.6 s per GB in numpy's 2 MB pages from one thread, 1.3-1.4 s from two
     threads (docs/benchmarks.md, speed round 19), and 0.2-0.5 s per GB in 4 KB pages (speed round
-    21). numpy advises the kernel to use 2 MB pages for every array from 4 MB on; this mapping
-    asks for the small ones instead. Elsewhere a first touch is cheap and this costs little.
+    21). numpy asks the operating system for 2 MB pages for every array from 4 MB on; this
+    mapping asks for the small ones instead. Elsewhere a first touch is cheap and this costs little.
     The contents stay undefined, as with ``np.empty`` (a new mapping is in fact zeros)."""
     dt = np.dtype(dtype)
     nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize

@@ -1,6 +1,7 @@
 """Streaming a solve's per-step storage to disk (long drives): the same numbers as in memory,
 bit for bit; the folder format saved, loaded and refused when damaged; today's ``.npz`` as
 before; and a streamed solve's peak RSS that does not grow with the drive."""
+import gc
 import json
 import mmap
 import subprocess
@@ -302,6 +303,7 @@ def test_fresh_array_is_private_writable_memory_in_small_pages():
     assert sum(int(m["Rss"].split()[0]) for m in maps) * 1024 >= a.nbytes
     b = ddp.steps.fresh_array((n // 8,), np.float64)
     b[:] = -1.0
+    gc.collect()
     assert a[-1] == a.size - 1 and not np.shares_memory(a, b)
 
 
