@@ -125,17 +125,17 @@ def _block_term_py(J, pJ, bj, bl, q, i):
     return -np.inf if (bl[i] > 0.0) | (J[q] == np.inf) else d
 
 
-def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om):
-    """The level-set kernel's open flags of inner node ``i`` for input ``u``, branch-free: ``rm``,
-    may its row bounds (level ``ll``, cost ``lj``; ``rowf``: ``ll <= 0``) still change it; ``om``,
-    and may the per-node bounds (an infeasible node's level floor, the larger of ``floor2`` and
-    ``lvb - x2``; a feasible node's local cost bound ``bnd``) too. Returns ``rm`` as 0 or 1."""
+def _mask_py(i, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, om):
+    """The level-set kernel's open flag of inner node ``i`` for input ``u``, branch-free: ``om``,
+    may the row bounds (level ``ll``, cost ``lj``; ``rowf``: ``ll <= 0``) and the per-node bounds
+    (an infeasible node's level floor, the larger of ``floor2`` and ``lvb - x2``; a feasible
+    node's local cost bound ``bnd``) still change it. Returns 1 where the row bounds alone
+    would (row-open), else 0."""
     bli = bl[i]
     bji = bj[i]
     inf_ = bli > 0.0
     r_inf = inf_ & (ll <= bli)
     r_f = (~inf_) & rowf & (lj <= bji)
-    rm[i] = r_inf | r_f
     flo = max(floor2[i], lvb - x2vals[i])
     om[i] = (r_inf & ~((bli < flo) | ((bli <= flo) & (u > arg[i])))) | (r_f & (bnd <= bji))
     return np.int64(r_inf | r_f)

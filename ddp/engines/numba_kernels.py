@@ -32,12 +32,12 @@ inner_level = None
 BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
-           "_rebuild_runs", "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
+           "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
            "_mask", "_next_run", "_push_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
-PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_rebuild_runs")}
+PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables")}
 #: the parts inlined by LLVM into their callers (``forceinline``)
 INLINE_PARTS = frozenset({"_offer_run"})
 
@@ -108,10 +108,11 @@ def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals,
 def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order):
     """The level-set kernel's row bounds of outer node ``i1``'s inputs (``LL``, ``LJ``), their
     phase (0: may give a feasible level, 1: may not, 2: cannot change any node) and the order in
-    which they are taken (``order``): phase 0 by ``LJ``, then phase 1 by ``LL``, each stable in the
-    input index. Returns how many inputs are ordered (phases 0 and 1)."""
+    which they are taken (``order``): phase 0, then phase 1, each in input index order. Sorting
+    each phase by its bound stopped the loop early almost never (0.01 M of 9.90 M inputs) and cost
+    5-8% of the kernel (docs/benchmarks.md, speed rounds 19 and 21). Returns how many inputs are
+    ordered (phases 0 and 1)."""
     nu = cost.shape[1]
-    key = np.full(nu, np.inf)
     for u in range(nu):
         LL[u] = np.inf
         LJ[u] = np.inf
@@ -129,30 +130,14 @@ def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL,
             # no finite level reachable: L = inf, which changes no node (a tie with an
             # infinite node keeps its lower input); phase 2, never visited
             continue
-        if LL[u] <= 0.0:
-            phase[u], key[u] = 0.0, LJ[u]
-        else:
-            phase[u], key[u] = 1.0, LL[u]
-    # phase, then key, then input index: each phase's inputs in index order, then a stable
-    # sort of each by its key
-    p0 = np.empty(nu, np.int64)
-    p1 = np.empty(nu, np.int64)
-    n0 = 0
-    n1p = 0
-    for u in range(nu):
-        if phase[u] == 0.0:
-            p0[n0] = u
-            n0 += 1
-        elif phase[u] == 1.0:
-            p1[n1p] = u
-            n1p += 1
-    s0 = np.argsort(key[p0[:n0]], kind="mergesort")
-    for o in range(n0):
-        order[o] = p0[s0[o]]
-    s1 = np.argsort(key[p1[:n1p]], kind="mergesort")
-    for o in range(n1p):
-        order[n0 + o] = p1[s1[o]]
-    return n0 + n1p
+        phase[u] = 0.0 if LL[u] <= 0.0 else 1.0
+    n = 0
+    for ph in (0.0, 1.0):
+        for u in range(nu):
+            if phase[u] == ph:
+                order[n] = u
+                n += 1
+    return n
 
 
 def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol):
@@ -178,24 +163,6 @@ def _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, nc
                     nr_used += 1
     nK = kmax - kmin + 2 if nr_used > 0 else 0
     return np.full((nr_used * nK, ncol), np.nan), rowslot, kmin, nK
-
-
-def _rebuild_runs(rm, seg_a, seg_b, nseg, out_a, out_b):
-    """The runs of set ``rm`` within the runs ``seg_a/seg_b[:nseg]``, into ``out_a/out_b``
-    (a run can split in several, so they cannot be written in place). Returns their number."""
-    m = 0
-    for s in range(nseg):
-        a = np.uint64(seg_a[s])
-        b0 = np.uint64(seg_b[s])
-        while a < b0:
-            a, b = _next_run(rm, a, b0)
-            if a == b0:
-                break
-            out_a[m] = a
-            out_b[m] = b
-            m += 1
-            a = b
-    return m
 
 
 def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty,
@@ -329,8 +296,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     least neighbour but by a rounding error; the bounds subtract a margin far larger than that.
     A node that is feasible so far can change only for an input with ``LL <= 0`` and ``LJ`` at most
     its cost; an infeasible node only for an input with ``LL`` at most its level. Inputs that may
-    give a feasible level come first by ``LJ``, then the others by ``LL``; each is evaluated on
-    the nodes it may still change, and comparisons are lexicographic with the input index, so
+    give a feasible level come first, then the others; each is evaluated on the nodes it may
+    still change, and comparisons are lexicographic with the input index, so
     the result equals the in-order choice of :func:`ddp.interp.better`, ties to the lowest input.
 
     **A local cost bound** (``local``: a uniform inner mesh and the stage's ``rise``, an upper
@@ -427,18 +394,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
         x2n = np.empty(n2)
         ok = np.empty(n2, np.bool_)
         g = np.empty(n2)
-        seg_a = np.empty(n2 // 2 + 1, np.int64)
-        seg_b = np.empty(n2 // 2 + 1, np.int64)
-        seg_a[0], seg_b[0] = 0, n2
-        seg_a2 = np.empty(n2 // 2 + 1, np.int64)
-        seg_b2 = np.empty(n2 // 2 + 1, np.int64)
-        nseg = 1
-        rm = np.ones(n2, np.bool_)
         cr_a = np.empty(n2 + 1, np.uint64)
         cr_b = np.empty(n2 + 1, np.uint64)
         one = np.uint64(1)
         un2 = np.uint64(n2)
-        covered = n2                             # nodes in the runs seg_a/seg_b
         tbl, rowslot, kmin, nK = _block_tables(i1, local, phase, next1, next1_w, rise, inv_dx, emesh, n1n, ncol)
         if use_seed:
             evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
@@ -459,87 +418,86 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                 b_hi = c + _below(x2vals[n2 - 1] + dx, x0, inv_dx, n2, J_next, pJ, row, mJ)
             else:
                 b_lo, b_hi = -np.inf, -np.inf
-            # which nodes the row bounds (rm) and the per-node bounds (om) leave open: branch-free
+            # which nodes the row bounds and the per-node bounds (om) leave open: branch-free
             # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
             nrow = 0
             ncr = 0
-            for s in range(nseg):
-                pa = seg_a[s]
-                pb = seg_b[s]
-                bnd_i = pa // rband                 # one division per run, not per piece
-                bend = (bnd_i + 1) * rband
-                while pa < pb:
-                    # one piece of the run per band of the rise bound (one band without it)
-                    a0 = pa
-                    b0 = min(pb, bend)
-                    pa = b0
-                    dh = rise[i1, u, bnd_i] if local else 0.0
-                    lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
-                    if near:
-                        # the local bound at node i on a uniform mesh: at position i + sh (sh >= the
-                        # true offset)
-                        sh = dh * inv_dx + 1e-8 + emesh + 1e-9
-                        K = int(math.floor(sh))
-                        tK = sh - K
-                        s0 = rowslot[r1] * nK + (K - kmin)
-                    else:
-                        K, tK, s0 = 0, 0.0, 0
-                    ia = min(max(a0, -K), b0) if near else b0
-                    ib = max(min(b0, n2 - 1 - K), ia) if near else b0
-                    for i in range(np.uint64(a0), np.uint64(ia)):
-                        nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                    if ia > a0:
-                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))
-                    if ib > ia:
-                        off = np.uint64(row + K)
-                        i = ia
-                        while i < ib:
-                            # the block of node i: the nodes of its BW-block within f0..f1-1, or
-                            # a run of nodes that no input makes feasible below f0 or from f1 on
-                            # (no table)
-                            if i < f0:
-                                blo, bhi, col = 0, f0, -1
-                            elif i < f1:
-                                col = i // BW
-                                blo = max(col * BW, f0)
-                                bhi = min(col * BW + BW, f1)
-                            else:
-                                blo, bhi, col = f1, n2, -1
-                            end = min(bhi, ib)
-                            if col >= 0:
-                                # the block's table bound first (see the docstring); an entry of
-                                # shift K covers the block's nodes whose shifted node is in the
-                                # row, a superset of any piece of the block this loop takes
-                                t0 = tbl[s0, col]
-                                if t0 != t0:
-                                    lo0 = max(blo, -K)
-                                    t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)
-                                    tbl[s0, col] = t0
-                                t1 = tbl[s0 + 1, col]
-                                if t1 != t1:
-                                    lo1 = max(blo, -K - 1)
-                                    t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
-                                    tbl[s0 + 1, col] = t1
-                                lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
-                                    10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
-                                if lbv > 0.0:
-                                    nrow += end - i
-                                    i = end
-                                    continue
-                            for ii in range(np.uint64(i), np.uint64(end)):
-                                q = off + ii
-                                bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
-                                nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                            ncr = _push_run(cr_a, cr_b, ncr, np.uint64(i), np.uint64(end))
-                            i = end
-                    for i in range(np.uint64(ib), np.uint64(b0)):
-                        nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, rm, om)
-                    if b0 > ib:
-                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ib), np.uint64(b0))
-                    bnd_i += 1
-                    bend += rband
+            pa = 0
+            pb = n2
+            bnd_i = pa // rband                 # one division per run, not per piece
+            bend = (bnd_i + 1) * rband
+            while pa < pb:
+                # one piece of the run per band of the rise bound (one band without it)
+                a0 = pa
+                b0 = min(pb, bend)
+                pa = b0
+                dh = rise[i1, u, bnd_i] if local else 0.0
+                lvb = low2 - dh if local else -np.inf    # the level's lower-limit bound, less x2
+                if near:
+                    # the local bound at node i on a uniform mesh: at position i + sh (sh >= the
+                    # true offset)
+                    sh = dh * inv_dx + 1e-8 + emesh + 1e-9
+                    K = int(math.floor(sh))
+                    tK = sh - K
+                    s0 = rowslot[r1] * nK + (K - kmin)
+                else:
+                    K, tK, s0 = 0, 0.0, 0
+                ia = min(max(a0, -K), b0) if near else b0
+                ib = max(min(b0, n2 - 1 - K), ia) if near else b0
+                for i in range(np.uint64(a0), np.uint64(ia)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, om)
+                if ia > a0:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))
+                if ib > ia:
+                    off = np.uint64(row + K)
+                    i = ia
+                    while i < ib:
+                        # the block of node i: the nodes of its BW-block within f0..f1-1, or
+                        # a run of nodes that no input makes feasible below f0 or from f1 on
+                        # (no table)
+                        if i < f0:
+                            blo, bhi, col = 0, f0, -1
+                        elif i < f1:
+                            col = i // BW
+                            blo = max(col * BW, f0)
+                            bhi = min(col * BW + BW, f1)
+                        else:
+                            blo, bhi, col = f1, n2, -1
+                        end = min(bhi, ib)
+                        if col >= 0:
+                            # the block's table bound first (see the docstring); an entry of
+                            # shift K covers the block's nodes whose shifted node is in the
+                            # row, a superset of any piece of the block this loop takes
+                            t0 = tbl[s0, col]
+                            if t0 != t0:
+                                lo0 = max(blo, -K)
+                                t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)
+                                tbl[s0, col] = t0
+                            t1 = tbl[s0 + 1, col]
+                            if t1 != t1:
+                                lo1 = max(blo, -K - 1)
+                                t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)
+                                tbl[s0 + 1, col] = t1
+                            lbv = (c - mJ) + ((1.0 - tK) * t0 + tK * t1) - (
+                                10.0 * mJ + 1e-12 * (abs(c) + abs(t0) + abs(t1) + 1.0))
+                            if lbv > 0.0:
+                                nrow += end - i
+                                i = end
+                                continue
+                        for ii in range(np.uint64(i), np.uint64(end)):
+                            q = off + ii
+                            bnd = c + (_cell_min(J_next[q], J_next[q + one], tK, pJ[q]) - mJ)
+                            nrow += _mask(ii, ll, lj, rowf, u, bnd, bl, bj, arg, floor2, lvb, x2vals, om)
+                        ncr = _push_run(cr_a, cr_b, ncr, np.uint64(i), np.uint64(end))
+                        i = end
+                for i in range(np.uint64(ib), np.uint64(b0)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, om)
+                if b0 > ib:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ib), np.uint64(b0))
+                bnd_i += 1
+                bend += rband
             if nrow == 0:
-                break                         # the row-open sets only shrink: nothing can change
+                continue                      # no node this input's bounds leave open
             for s in range(ncr):
                 ua0 = cr_a[s]
                 ub0 = cr_b[s]
@@ -579,16 +537,6 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                         bj[i2] = jc
                         arg[i2] = u
                     a = b
-            if 4 * nrow < 3 * covered:
-                # the runs of row-open nodes, for the inputs after this one (their row-open sets
-                # are subsets of this input's)
-                # into the spare buffers: a run can split in several, so writing in place would
-                # overwrite runs not yet read
-                m = _rebuild_runs(rm, seg_a, seg_b, nseg, seg_a2, seg_b2)
-                seg_a, seg_a2 = seg_a2, seg_a
-                seg_b, seg_b2 = seg_b2, seg_b
-                nseg = m
-                covered = nrow
         ubase = np.uint64(base)
         for i2 in range(np.uint64(n2)):
             out_J[ubase + i2] = bj[i2]
