@@ -108,10 +108,11 @@ def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals,
 def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order):
     """The level-set kernel's row bounds of outer node ``i1``'s inputs (``LL``, ``LJ``), their
     phase (0: may give a feasible level, 1: may not, 2: cannot change any node) and the order in
-    which they are taken (``order``): phase 0, then phase 1, each in input index order. Sorting
-    each phase by its bound stopped the loop early almost never (0.01 M of 9.90 M inputs) and cost
-    5-8% of the kernel (docs/benchmarks.md, speed rounds 19 and 21). Returns how many inputs are
-    ordered (phases 0 and 1)."""
+    which they are taken (``order``): phase 0, then phase 1, each in input index order. Each
+    phase sorted by its bound, so that the loop could stop at the first input that changes no
+    node, almost never stopped it (0.01 M of 9.90 M inputs) and cost 4-14% of the kernel
+    (docs/benchmarks.md, speed rounds 19 and 21). Returns how many inputs are ordered (phases 0
+    and 1)."""
     nu = cost.shape[1]
     for u in range(nu):
         LL[u] = np.inf
