@@ -215,7 +215,7 @@ def _touch_pages():
 
 def fresh_array(shape: tuple[int, ...], dtype) -> np.ndarray:
     """``np.empty(shape, dtype)`` whose memory is first written on numba's threads, in one go,
-    and, from ``TOUCH_BYTES`` on, held in 4 KB pages of a private anonymous mapping.
+    and, from ``TOUCH_BYTES`` on, held in small pages (4 KB here) of a private anonymous mapping.
 
     A solve fills its per-step storage row by row from one thread. On the virtual machines this
     project is measured on, memory a process touches for the first time costs far more than
@@ -226,12 +226,17 @@ def fresh_array(shape: tuple[int, ...], dtype) -> np.ndarray:
     The contents stay undefined, as with ``np.empty`` (a new mapping is in fact zeros)."""
     dt = np.dtype(dtype)
     nbytes = int(np.prod(shape, dtype=np.int64)) * dt.itemsize
-    if nbytes < TOUCH_BYTES or not hasattr(mmap, "MAP_PRIVATE"):      # small, or not POSIX
+    if nbytes < TOUCH_BYTES:
         return np.empty(shape, dt)
-    buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
-    if hasattr(mmap, "MADV_NOHUGEPAGE"):
-        buf.madvise(mmap.MADV_NOHUGEPAGE)        # where huge pages are on for every mapping
-    a = np.frombuffer(buf, dt).reshape(shape)    # the array keeps the mapping alive
+    if dt.hasobject or not hasattr(mmap, "MAP_PRIVATE"):      # references, or not POSIX
+        a = np.empty(shape, dt)
+    else:
+        buf = mmap.mmap(-1, nbytes, flags=mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS)
+        try:
+            buf.madvise(mmap.MADV_NOHUGEPAGE)    # also where huge pages are on for every mapping
+        except (AttributeError, OSError):       # no such advice here, or no huge pages at all
+            pass
+        a = np.ndarray(shape, dt, buffer=buf)    # the array keeps the mapping alive
     _touch_pages()(a.reshape(-1).view(np.uint8), mmap.PAGESIZE)
     return a
 

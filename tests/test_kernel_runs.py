@@ -1,5 +1,6 @@
-"""The numba kernels keep, per outer node, the runs of inner nodes that a later input may still
-improve; when a run splits in several, the runs after it must survive. A one-outer-node problem
+"""The nearest-node kernel keeps, per outer node, the runs of inner nodes that a later input may
+still improve; when a run splits in several, the runs after it must survive (the level-set
+kernel takes every node of a row for each input, and is checked here the same way). A one-outer-node problem
 with a rough terminal cost and many inputs of random cost and pack power makes runs split at
 every input; the numba engine must then give the NumPy engine's policy and cost-to-go (and
 level), which evaluates every pair. The inner transition is the vehicle's pack step on a

@@ -300,6 +300,7 @@ def test_fresh_array_is_private_writable_memory_in_small_pages():
         assert perms.startswith("rw") and perms[3] == "p", m["range"]
         assert inode == "0", m["range"]              # anonymous: no file behind it
         assert m.get("AnonHugePages", "0 kB") == "0 kB", m
+        assert "nh" in m.get("VmFlags", "").split(), m   # advised against huge pages, whatever the system's default
     assert sum(int(m["Rss"].split()[0]) for m in maps) * 1024 >= a.nbytes
     b = ddp.steps.fresh_array((n // 8,), np.float64)
     b[:] = -1.0

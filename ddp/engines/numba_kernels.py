@@ -108,9 +108,9 @@ def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals,
 def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order):
     """The level-set kernel's row bounds of outer node ``i1``'s inputs (``LL``, ``LJ``), their
     phase (0: may give a feasible level, 1: may not, 2: cannot change any node) and the order in
-    which they are taken (``order``): phase 0, then phase 1, each in input index order. Each
-    phase sorted by its bound, so that the loop could stop at the first input that changes no
-    node, almost never stopped it (0.01 M of 9.90 M inputs) and cost 4-14% of the kernel
+    which they are taken (``order``): phase 0, then phase 1, each in input index order. Sorting
+    each phase by its bound let the loop stop at the first input that changes no node; it almost
+    never did (0.01 M of 9.90 M inputs), and the sort cost 4-14% of the kernel
     (docs/benchmarks.md, speed rounds 19 and 21). Returns how many inputs are ordered (phases 0
     and 1)."""
     nu = cost.shape[1]
@@ -290,7 +290,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     state, the hard feasibility flag and the continuous violation ``g`` (``<= 0``: met) for the
     inner nodes ``lo..hi-1``.
 
-    **Exact pruning**, as in :func:`make_kernel`, with two bounds per input: ``LL[u]``, a lower
+    **Exact pruning**, as in :func:`nearest_kernel`, with two bounds per input: ``LL[u]``, a lower
     bound of the level it can give any node (its outer level, and the least finite level of its
     next outer row(s)), and ``LJ[u]``, a lower bound of its cost (its step cost plus the least
     finite cost-to-go there). Interpolation is a convex combination, so it cannot go below the
@@ -306,10 +306,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     inner state above ``x2 + rise``, so its interpolated cost-to-go there is at least the least of
     the next row's nodes below that point and of the row's interpolant at it (the interpolant is
     monotone between two nodes, and rounding is monotone); that bound, minus the row's margin, is
-    taken per node on the runs the row bounds leave open, and a feasible node is evaluated only
-    where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
+    taken at every node the block bound below does not skip, and a feasible node is evaluated
+    only where it is at most its cost. It is exact: it only skips pairs that cannot change a node.
     ``rise`` is ``(n1, nu, nb)``: one bound per band of ``rband`` inner nodes (``nb = 1``, ``rband
-    = n2``: one for all), each node reading its band's; the runs are taken band by band.
+    = n2``: one for all), each node reading its band's; the nodes are taken band by band.
 
     **A level floor** (``floor2``: per inner node, a lower bound of ``g`` under every input, -inf
     where there is none; ``low2``: a lower limit of the inner state whose shortfall ``low2 -
@@ -326,7 +326,7 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     ``pJ[i + K] - best(i)`` over the block's nodes whose node ``i + K`` is in the row (``pJ``: the
     row's running minimum; the interpolant is at least the line between the running minima where
     the cell's lower node is finite). Where that is above 0 no node of the block can change and
-    none is visited; a block cut by a run's end or the row's edge is bounded by the same entry (a
+    none is visited; a block cut by a band's end or the row's edge is bounded by the same entry (a
     least value over more nodes). ``T`` is built per (next row, shift, block) at its first use by
     an outer node; the best only falls, so an entry built earlier stays a lower bound. A block
     with an infeasible node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always
@@ -425,10 +425,10 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
             ncr = 0
             pa = 0
             pb = n2
-            bnd_i = pa // rband                 # one division per run, not per piece
-            bend = (bnd_i + 1) * rband
+            bnd_i = 0
+            bend = rband
             while pa < pb:
-                # one piece of the run per band of the rise bound (one band without it)
+                # one piece of the row per band of the rise bound (one band without it)
                 a0 = pa
                 b0 = min(pb, bend)
                 pa = b0
