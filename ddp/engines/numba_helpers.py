@@ -176,14 +176,21 @@ def _next_run_py(flags, a, end):
 
 
 def _deal_py(n, nt):
-    """``0..n-1`` dealt round-robin to ``nt`` threads: thread r's contiguous block of a prange over
-    the result holds r, r + nt, r + 2 nt, ... (balances rows of very different cost)."""
+    """``0..n-1`` dealt to ``nt`` threads in a snake: rounds of ``nt`` consecutive rows, each
+    round dealt in the opposite direction to the one before (for two threads: 0, 3, 4, 7, 8, ...
+    to the first, 1, 2, 5, 6, ... to the second). Thread r's contiguous block of a static prange
+    over the result holds its rows. A row's work rises or falls smoothly with its index (the
+    engine-speed rows), so a plain round-robin deal gave the first thread the heavier row of every
+    round; the snake cancels that (docs/benchmarks.md, speed round 22)."""
     out = np.empty(n, np.int64)
     q = 0
     for r in range(nt):
-        for i in range(r, n, nt):
-            out[q] = i
-            q += 1
+        for i in range(n):
+            g = i // nt
+            p = i - g * nt
+            if (p if g % 2 == 0 else nt - 1 - p) == r:
+                out[q] = i
+                q += 1
     return out
 
 

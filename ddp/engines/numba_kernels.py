@@ -192,7 +192,7 @@ def nearest_kernel(cost, feas, valid, next1, aux, x2vals, tab, c2g_next, penalty
     for r in numba.prange(n1n):
         rowmin[r] = c2g_next[r * n2:(r + 1) * n2].min()
     # the work per outer node varies a lot (whole ranges of engine speed are infeasible);
-    # prange hands each of the ``nt`` threads a contiguous block, so deal the nodes out round-robin
+    # prange hands each of the ``nt`` threads a contiguous block, so deal the nodes out (a snake)
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]

@@ -22,6 +22,8 @@ import numba
 import numpy as np
 from numba.extending import intrinsic, register_jitable
 
+from ddp.engines.numba_helpers import deal as _deal
+
 from ..model import pair, powertrain
 
 _FLOAT_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin")
@@ -50,9 +52,10 @@ for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed
             pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy", forceinline=True)(_fn)
 
-#: the pair model's source and the constants it takes from the array model: the compiled
-#: driver's cache key
-_SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain)).encode()).hexdigest()
+#: the pair model's source, the constants it takes from the array model and the rows' deal: the
+#: compiled driver's cache key
+_SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain) +
+                              inspect.getsource(_deal.py_func)).encode()).hexdigest()
 
 
 def _make_fill(tag: str):
@@ -68,7 +71,12 @@ def _make_fill(tag: str):
         steer = flags[pair._F_STEER] != 0
         rule = flags[pair._F_LOOKUP]
         R, S, RpS = par[pair._R], par[pair._S], par[pair._RPS]
-        for r in numba.prange(r0 + n_run):
+        # a row's work falls with its engine speed (fewer feasible pairs), and prange hands each thread
+        # a contiguous block: dealt as the DDP kernels deal theirs (in static halves the first thread
+        # had 56% of the recommended DDP's work on WLTC 3b, docs/benchmarks.md, speed round 22)
+        rows = _deal(r0 + n_run, numba.get_num_threads())
+        for jd in numba.prange(r0 + n_run):
+            r = rows[jd]
             nj = 2 if r < r0 else nu
             # what does not depend on the step, per input: once for all steps (the maximum-torque
             # polynomial at the steered target only for a steered step, whose end it is)
