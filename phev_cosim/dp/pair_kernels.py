@@ -61,9 +61,9 @@ _SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powert
 def _make_fill(tag: str):
     """The table fill, compiled parallel; the tag sits in its closure, which numba's disk cache
     keys it by."""
-    def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, out_f, out_b):
+    def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, nt, out_f, out_b):
         """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
-        on numba's threads (each writes its own slots)."""
+        on numba's ``nt`` threads (each writes its own slots)."""
         _ = tag                 # in the closure, so in numba's cache key
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
         n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
@@ -74,7 +74,7 @@ def _make_fill(tag: str):
         # a row's work falls with its engine speed (fewer feasible pairs), and prange hands each thread
         # a contiguous block: dealt as the DDP kernels deal theirs (in static halves the first thread
         # had 56% of the recommended DDP's work on WLTC 3b, docs/benchmarks.md, speed round 22)
-        rows = _deal(r0 + n_run, numba.get_num_threads())
+        rows = _deal(r0 + n_run, nt)
         for jd in numba.prange(r0 + n_run):
             r = rows[jd]
             nj = 2 if r < r0 else nu
@@ -164,17 +164,19 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     # and a second compile of the fill
     f64 = lambda x: np.require(x, float, ("C", "W"))
     args = (model.par, model.flags, model.tab, f64(v), f64(a), f64(cos_g), f64(sin_g), bool(with_off), f64(w_on),
-            f64(torque), f64(w_target), out_f, out_b)
+            f64(torque), f64(w_target))
+    # the thread count as an argument: numba.get_num_threads() inside the fill would make it
+    # uncacheable (a dynamic global), compiled again by every process
     threads = numba.get_num_threads()
     if rows > 1 or threads == 1:
-        _fill(*args)
+        _fill(*args, threads, out_f, out_b)
     else:
         # a policy's one-row calls on one thread: waking the pool costs more than such a row. The
         # same compiled fill, rather than a serial copy: that second compile of the pair model
         # took about 4 s in every process of a new installation.
         numba.set_num_threads(1)
         try:
-            _fill(*args)
+            _fill(*args, 1, out_f, out_b)
         finally:
             numba.set_num_threads(threads)
     out = {name: out_f[i] for i, name in enumerate(_FLOAT_FIELDS)}
