@@ -176,19 +176,20 @@ def _next_run_py(flags, a, end):
 
 
 def _deal_py(n, nt):
-    """``0..n-1`` dealt to ``nt`` threads in a snake: rounds of ``nt`` consecutive rows, each
-    round dealt in the opposite direction to the one before (for two threads: 0, 3, 4, 7, 8, ...
-    to the first, 1, 2, 5, 6, ... to the second). Thread r's contiguous block of a static prange
-    over the result holds its rows. A row's work rises or falls smoothly with its index (the
-    engine-speed rows), so a plain round-robin deal gave the first thread the heavier row of every
-    round; the snake cancels that (docs/benchmarks.md, speed round 22)."""
+    """``0..n-1`` dealt to ``nt`` threads in a snake: rounds of ``nt`` consecutive rows, every
+    second round reversed, a last partial round not (two threads: 0, 3, 4, 7, 8, ... and 1, 2,
+    5, 6, ...). Thread r's rows come out as the r-th contiguous block of a static prange, whose
+    first ``n % nt`` blocks hold one row more. A row's work changes steadily with its engine
+    speed, so round-robin gave one thread the heavier row of every round."""
+    nt = max(nt, 1)
     out = np.empty(n, np.int64)
     q = 0
+    tail = n - n % nt                 # the partial round's first row
     for r in range(nt):
         for i in range(n):
             g = i // nt
             p = i - g * nt
-            if (p if g % 2 == 0 else nt - 1 - p) == r:
+            if (p if (g % 2 == 0 or i >= tail) else nt - 1 - p) == r:
                 out[q] = i
                 q += 1
     return out

@@ -9,8 +9,8 @@ division or one product, ``powertrain._electric``), so nothing needs NumPy at ru
 road's cosine and sine come from NumPy through the caller.
 
 Compiled with ``cache=True``: a second process loads the machine code from disk. Numba's cache
-checks only this file, so the driver closes over a hash of the pair model's source, which is part
-of numba's cache key.
+checks only this file, so the driver closes over a hash of the pair model's source and of the
+rows' deal, which is part of numba's cache key.
 """
 from __future__ import annotations
 
