@@ -158,8 +158,14 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     shape ``(T,)``), running engine speeds ``w_on`` (``(R,)``), the input torques ``torque``
     (``(n_inputs,)``) and a steered input's next engine speed ``w_target`` (``(R, n_inputs - 1)``)."""
     n_t, rows, nu = len(v), int(with_off) + len(w_on), len(torque)
-    out_f = np.zeros((len(_FLOAT_FIELDS), n_t, rows, nu))
-    out_b = np.zeros((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
+    # the fill writes every slot but the "off" row's inputs past its two (stay off, start), which
+    # hold zeros: only those are zeroed, not the whole output, which a chunk's heap memory would
+    # need zeroed by a memset (32 MB for the recommended DDP's 64 steps)
+    out_f = np.empty((len(_FLOAT_FIELDS), n_t, rows, nu))
+    out_b = np.empty((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
+    if with_off:
+        out_f[:, :, 0, 2:] = 0.0
+        out_b[:, :, 0, 2:] = False
     # contiguous and writeable: a read-only array (a grid's values) is a type of its own to numba,
     # and a second compile of the fill
     f64 = lambda x: np.require(x, float, ("C", "W"))
