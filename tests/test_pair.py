@@ -162,27 +162,9 @@ def test_pair_states_that_matter_are_covered():
 
 @pytest.mark.parametrize("variant", [v for v in ALL_VARIANTS if v.interpolation != "soc+omega"],
                          ids=lambda v: v.name)
-def test_compiled_stage_fields_equal_numpys(variant):
-    """A stage chunk's fields (cost, feasibility, next engine-speed node, the pack's inputs) from
-    the compiled pass equal NumPy's, on the same tables; every variant, forced start drop on
-    and off."""
-    prob = PHEVProblem(P, CYCLES["us06"](), MeshSpec(n_s=41), variant)
-    tables, _ = prob._mechanical_unique(np.arange(prob.n_steps))
-    a = prob._stage_fields(tables, prob.input_case, prob.input_valid)
-    prob.__dict__["_compiled_model"] = None
-    b = prob._stage_fields(tables, prob.input_case, prob.input_valid)
-    assert np.array_equal(a["next1_w"][0], b["next1_w"][0]) and a["next1_w"][1] is b["next1_w"][1] is None
-    for name in ("cost", "feasible", "aux", "level1"):
-        assert (a[name] is b[name] is None) or (a[name].dtype == b[name].dtype and np.array_equal(a[name], b[name])), name
-    assert b["aux"][..., 1].any() == variant.forced_start_soc_drop
-
-
-@pytest.mark.parametrize("variant", [v for v in ALL_VARIANTS if v.interpolation != "soc+omega"],
-                         ids=lambda v: v.name)
 def test_a_chunks_compiled_stage_fields_equal_numpys(variant, monkeypatch):
     """A stage chunk's fields (cost, feasibility, next engine-speed node, the pack's inputs, the
-    level) and rise bounds, which the compiled fill writes as it computes each pair where the rise
-    bound is computed whole (a level set; here for every chunk), equal NumPy's:
+    level) and rise bounds, which the compiled fill writes as it computes each pair, equal NumPy's:
     the array model's tables, NumPy's fields of them and ``pack_rise_max``. Every variant, forced
     start drop on and off, a flat and a graded road, one rise bound and bands of 128 SOC nodes (three
     at 300 points)."""

@@ -27,7 +27,7 @@ from ddp.engines.numba_helpers import deal as _deal
 
 from ..model import battery, pair, powertrain
 from . import pack_kernels, stage_kernels
-from .stage_kernels import pair_fields, rise_one, snap_one
+from .stage_kernels import pair_fields, rise_one
 
 _FLOAT_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin")
 _BOOL_FIELDS = ("feasible", "hard_feasible", "start")
@@ -72,10 +72,6 @@ def _make_fill(tag: str):
         :func:`_write_fields`), the tables not written."""
         _ = tag                 # in the closure, so in numba's cache key
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
-        # the stage fields' arrays too: each pair hands them to _write_fields
-        fpar, valid, values, ext = _borrowed(fpar), _borrowed(valid), _borrowed(values), _borrowed(ext)
-        cost, feas, next1, aux = _borrowed(cost), _borrowed(feas), _borrowed(next1), _borrowed(aux)
-        level1, rise = _borrowed(level1), _borrowed(rise)
         n_t, nu, n_run = v.shape[0], (cost.shape[2] if fields else out_f.shape[3]), w_on.shape[0]
         r0 = 1 if with_off else 0
         steer = flags[pair._F_STEER] != 0
@@ -119,14 +115,6 @@ def _make_fill(tag: str):
                     sw[ns] = w
                     ns += 1
                 slot[j] = k
-            # with the fields: the next engine-speed node of the row's own speed and of each
-            # input's steered target, the two next speeds a pair has but at a stop (a search over
-            # the mesh per pair took as long as writing the fields; docs/benchmarks.md, round 23)
-            sn0, snt = np.empty(nj, np.int64), np.empty(nj, np.int64)
-            if fields:
-                for j in range(nj):
-                    sn0[j] = snap_one(values, fpar[5] != 0.0, fpar[6], fpar[7], w0s[j])
-                    snt[j] = snap_one(values, fpar[5] != 0.0, fpar[6], fpar[7], wts[j])
             si = np.empty(ns, np.int64)
             swi = np.empty(ns)
             sin1 = np.empty(ns, np.bool_)
@@ -145,7 +133,7 @@ def _make_fill(tag: str):
                                               fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])
                     if fields:
                         _write_fields(res, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux, level1,
-                                      rise, w0s[j], sn0[j], wts[j], snt[j])
+                                      rise)
                         continue
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
@@ -161,27 +149,24 @@ def _make_fill(tag: str):
                     zero = (0.0, 0.0, 0.0, 0.0, 0.0, False, False, False)
                     for j in range(nj, nu):
                         _write_fields(zero, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux,
-                                      level1, rise, np.nan, 0, np.nan, 0)
+                                      level1, rise)
 
     return numba.njit(cache=True, error_model="numpy", parallel=True)(fill)
 
 
 @register_jitable(error_model="numpy", forceinline=True)
-def _write_fields(res, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux, level1, rise, w_a, n_a, w_b,
-                  n_b):
+def _write_fields(res, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux, level1, rise):
     """The stage fields of pair ``(t, r, j)`` from its result ``res`` (the tables' fields in their
     order, :data:`_FLOAT_FIELDS` then :data:`_BOOL_FIELDS`), as mechanical_blocks and
     ``PHEVProblem._stage_fields`` make them from the tables: a steered step's hard feasibility
     is its feasibility and its level -1; ``fpar`` holds (grams to gallons, the trace-miss cost,
     the forced start drop, dt / Q_pack, level set, uniform outer mesh, its x0 and dx); ``ext``
     the pack table's extremes per band (rows: greatest and least ``V_oc``, least ``R_dis`` and
-    ``R_ch``), none for no rise bound; ``n_a``, ``n_b``: the next engine-speed nodes of the
-    speeds ``w_a``, ``w_b`` (a next speed equal to neither is snapped here)."""
+    ``R_ch``), none for no rise bound."""
     lvl = fpar[4] != 0.0
     src = res[5] if (steer or not lvl) else res[6]
-    c, f, d = pair_fields(res[1], res[2], res[7], src, valid[r, j], fpar[0], fpar[1], fpar[2])
-    w = res[3]
-    n1 = n_b if w == w_b else (n_a if w == w_a else snap_one(values, fpar[5] != 0.0, fpar[6], fpar[7], w))
+    c, f, n1, d = pair_fields(res[1], res[2], res[3], res[7], src, valid[r, j], fpar[0], fpar[1], fpar[2], values,
+                              fpar[5] != 0.0, fpar[6], fpar[7])
     cost[t, r, j] = c
     feas[t, r, j] = f
     next1[t, r, j] = n1
@@ -263,19 +248,19 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     return out
 
 
-def stage_chunk(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque, w_target, *, valid,
-                grams_to_gallons: float, miss_cost: float, drop_soc: float, dtq: float, level_set: bool,
-                outer, rise_ext) -> dict[str, np.ndarray]:
-    """A stage chunk's fields and rise bound straight from the pair model, for the tables'
-    arguments of :func:`stage_tables`: what ``PHEVProblem._stage_fields`` makes of
-    :func:`stage_tables`' tables (with a steered step's hard feasibility its feasibility and its
-    level -1, as ``PHEVProblem.mechanical_blocks`` makes them) and the rise bound
-    (``pack_rise_max``, ``rise``: ``(T, rows, n_inputs, bands)``) for ``rise_ext``, the pack
-    table's extremes per band (four rows), to the bit, in one pass that does not write the tables.
-    ``valid``: ``(rows, n_inputs)``; ``outer``: the engine-speed :class:`ddp.Grid`."""
+def stage_fields(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque, w_target, *, valid,
+                 grams_to_gallons: float, miss_cost: float, drop_soc: float, dtq: float, level_set: bool,
+                 outer, rise_ext) -> dict[str, np.ndarray]:
+    """A stage chunk's fields straight from the pair model, for the tables' arguments of
+    :func:`stage_tables`: what ``PHEVProblem._stage_fields`` makes of :func:`stage_tables`'
+    tables (with a steered step's hard feasibility its feasibility and its level -1, as
+    ``PHEVProblem.mechanical_blocks`` makes them), to the bit, in one pass that does not write the
+    tables; with ``rise_ext`` (the pack table's extremes per band, four rows) the rise bound too,
+    ``rise`` (``(T, rows, n_inputs, bands)``), else ``rise`` is None. ``valid``: ``(rows,
+    n_inputs)``; ``outer``: the engine-speed :class:`ddp.Grid`."""
     n_t, rows, nu = len(v), int(with_off) + len(w_on), len(torque)
     shape = (n_t, rows, nu)
-    ext = np.require(np.stack(rise_ext), float, ("C", "W"))
+    ext = np.zeros((4, 0)) if rise_ext is None else np.require(np.stack(rise_ext), float, ("C", "W"))
     fpar = np.array([grams_to_gallons, miss_cost, drop_soc, dtq, float(level_set), float(bool(outer.uniform)),
                      float(outer.x0), float(outer.dx) if outer.dx else 1.0])
     cost, feas, next1 = np.empty(shape), np.empty(shape, np.bool_), np.empty(shape, np.int64)
@@ -287,4 +272,4 @@ def stage_chunk(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool,
          (True, fpar, np.require(valid, np.bool_, ("C", "W")), np.require(outer.values, float, ("C", "W")), ext, cost,
           feas, next1, aux, level1, rise))
     return {"cost": cost, "feasible": feas, "level1": level1 if level_set else None, "next1_w": (next1, None),
-            "aux": aux, "rise": rise}
+            "aux": aux, "rise": rise if rise_ext is not None else None}

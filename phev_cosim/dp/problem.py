@@ -551,8 +551,6 @@ class PHEVProblem:
         """A stage's fields from the SOC-free tables ``m`` (any leading shape ending in the
         engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
         lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
-        if self._compiled_model is not None and self.interpolation != "soc+omega" and m["P_batt"].ndim == 3:
-            return self._compiled_fields(m, valid, lvl)
         drop = self.forced_drop(m["start"])
         aux = np.stack([m["P_batt"], drop], axis=-1)
         return {
@@ -563,26 +561,6 @@ class PHEVProblem:
             "aux": aux,
         }
 
-    def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool) -> dict:
-        """:meth:`_stage_fields` of a stage chunk (``(steps, rows, n_inputs)``) by its compiled
-        twin, one pass instead of NumPy's several (the same numbers, ``tests/test_pair.py``)."""
-        from .stage_kernels import stage_fields
-        P = m["P_batt"]
-        g = self.outer_grid
-        cost, next1 = np.empty(P.shape), np.empty(P.shape, np.int64)
-        feas, aux = np.empty(P.shape, bool), np.empty(P.shape + (2,))
-        stage_fields(m["fuel_g"], m["miss_J"], P, m["start"], m["hard_feasible"] if lvl else m["feasible"],
-                     np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
-                     TRACE_MISS_COST, self._start_drop, g.values, bool(g.uniform), float(g.x0),
-                     float(g.dx) if g.dx else 1.0, cost, feas, next1, aux)
-        return {"cost": cost, "feasible": feas, "level1": m["speed_margin"] if lvl else None,
-                "next1_w": (next1, None), "aux": aux}
-
-    @property
-    def _start_drop(self) -> float:
-        """The SOC drop a start books, 0 where the forced start drop is off (:meth:`forced_drop`)."""
-        return self.d_soc if self.options.forced_start_soc_drop else 0.0
-
     def _stage_chunk(self, ks: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray | None]:
         """The stage fields of the distinct steps among ``ks`` (shape ``(n_distinct, n_w,
         n_inputs)``), per step of ``ks`` its row among them, and their rise bounds at once where
@@ -590,25 +568,27 @@ class PHEVProblem:
         hundreds of MB)."""
         n_b = len(self._rise_extremes[0]) if self.level_set else 0
         whole = lambda n_t: self.level_set and n_t * len(self.outer_grid) * self.n_inputs * n_b * 8 <= RISE_CHUNK_BYTES  # noqa: E731
-        if self._compiled_model is not None and self.interpolation != "soc+omega" and self.level_set:
-            va, inv, g = self._distinct_steps(ks)
-            if whole(len(va)):
-                # the compiled pair model writes the fields and the rise bound as it computes each
-                # pair, the tables never written (the same numbers, tests/test_pair.py): where the
-                # rise bound is computed whole, that pass is shared (docs/benchmarks.md, round 23)
-                from .pair_kernels import stage_chunk
-                w_on = self.outer_grid.values[1:, None]
-                fields = stage_chunk(self._compiled_model, *self._fill_args(va[:, 0], va[:, 1], w_on, True,
-                                                                            self._steered_targets(w_on), g),
-                                     valid=self.input_valid, grams_to_gallons=float(self.params.grams_to_gallons),
-                                     miss_cost=TRACE_MISS_COST, drop_soc=self._start_drop,
-                                     dtq=float(self._pack_tab[0, 3]), level_set=True, outer=self.outer_grid,
-                                     rise_ext=self._rise_extremes)
-                rise = fields.pop("rise")
-                return fields, inv, rise[..., 0] if self.rise_band is None else rise   # one bound: no band axis
-        tables, inv = self._mechanical_unique(ks)
-        fields = self._stage_fields(tables, self.input_case, self.input_valid)
-        return fields, inv, self._rise_max(fields["aux"]) if whole(tables["P_batt"].shape[0]) else None
+        if self._compiled_model is None or self.interpolation == "soc+omega":
+            tables, inv = self._mechanical_unique(ks)
+            fields = self._stage_fields(tables, self.input_case, self.input_valid)
+            return fields, inv, self._rise_max(fields["aux"]) if whole(tables["P_batt"].shape[0]) else None
+        # the compiled pair model writes the fields as it computes each pair, the tables never
+        # written (the same numbers, tests/test_pair.py)
+        from .pair_kernels import stage_fields
+        va, inv, g = self._distinct_steps(ks)
+        w_on = self.outer_grid.values[1:, None]
+        tab = self._pack_tab
+        fields = stage_fields(self._compiled_model, *self._fill_args(va[:, 0], va[:, 1], w_on, True,
+                                                                     self._steered_targets(w_on), g),
+                              valid=self.input_valid, grams_to_gallons=float(self.params.grams_to_gallons),
+                              miss_cost=TRACE_MISS_COST,
+                              drop_soc=self.d_soc if self.options.forced_start_soc_drop else 0.0,
+                              dtq=float(tab[0, 3]), level_set=self.level_set, outer=self.outer_grid,
+                              rise_ext=self._rise_extremes if whole(len(va)) else None)
+        rise = fields.pop("rise")
+        if rise is not None and self.rise_band is None:
+            rise = rise[..., 0]              # one bound for all SOC nodes: no band axis
+        return fields, inv, rise
 
     def stage(self, k: int) -> Stage:
         # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical

@@ -5,9 +5,9 @@ numbers to the last bit (``tests/test_local_bound.py``, ``tests/test_pair.py``).
 
 Measured on the day-long drive at 621 SOC points, the rise bound's and the snap's NumPy passes
 were about a third of the stage tables' time. The per-pair rules (:func:`rise_one`,
-:func:`pair_fields`, :func:`snap_one`) are also inlined into the table fill of
-:mod:`phev_cosim.dp.pair_kernels`, which writes a small chunk's fields and rise bound as it
-computes each pair. Compiled with ``cache=True``; used only where numba imports.
+:func:`pair_fields`) are inlined into the table fill of :mod:`phev_cosim.dp.pair_kernels`, which
+writes a stage chunk's fields as it computes each pair. Compiled with ``cache=True``; used only
+where numba imports.
 """
 import math
 
@@ -54,32 +54,12 @@ def snap_one(values, uniform, x0, dx, x):
 
 
 @numba.njit(forceinline=True, cache=True, error_model="numpy")
-def pair_fields(fuel_g, miss_J, start, feas_src, valid, g2g, miss_cost, drop_soc):
+def pair_fields(fuel_g, miss_J, w_next, start, feas_src, valid, g2g, miss_cost, drop_soc, values, uniform, x0, dx):
     """One pair's stage fields from its SOC-free step (:meth:`PHEVProblem._stage_fields`, the
-    same arithmetic), but its next engine-speed node (:func:`snap_one`): the step cost, the
-    feasibility and the forced start drop (0 where there is none)."""
-    return fuel_g * g2g + miss_cost * miss_J, feas_src and valid, drop_soc if start else 0.0
-
-
-@numba.njit(parallel=True, cache=True, error_model="numpy")
-def stage_fields(fuel_g, miss_J, P, start, feas_src, valid, w_next, g2g, miss_cost, drop_soc,
-                 values, uniform, x0, dx, cost, feas, next1, aux):
-    """:meth:`~phev_cosim.dp.problem.PHEVProblem._stage_fields` in one pass, for arrays of shape
-    ``(steps, rows, n_inputs)`` (``valid``: ``(rows, n_inputs)``): the step cost, the feasibility,
-    the next engine-speed node (:meth:`ddp.Grid.snap`) and the pack's inputs (the power and the
-    forced start drop ``drop_soc``, 0 where there is none), the same numbers as the NumPy passes."""
-    n_t, rows, nu = P.shape
-    for q in numba.prange(n_t * rows):
-        t = q // rows
-        r = q - t * rows
-        for u in range(nu):
-            c, f, d = pair_fields(fuel_g[t, r, u], miss_J[t, r, u], start[t, r, u], feas_src[t, r, u], valid[r, u],
-                                  g2g, miss_cost, drop_soc)
-            cost[t, r, u] = c
-            feas[t, r, u] = f
-            next1[t, r, u] = snap_one(values, uniform, x0, dx, w_next[t, r, u])
-            aux[t, r, u, 0] = P[t, r, u]
-            aux[t, r, u, 1] = d
+    same arithmetic): the step cost, the feasibility, the next engine-speed node and the forced
+    start drop (0 where there is none)."""
+    return (fuel_g * g2g + miss_cost * miss_J, feas_src and valid, snap_one(values, uniform, x0, dx, w_next),
+            drop_soc if start else 0.0)
 
 
 def _make_snap(parallel: bool):
