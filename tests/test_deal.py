@@ -49,8 +49,6 @@ def test_rows_of_steadily_falling_work_are_shared_evenly(n):
 
 
 def test_the_stage_tables_do_not_depend_on_the_deal(monkeypatch):
-    """The fill's tables and its stage fields, bit for bit the same whichever threads the rows
-    are dealt to."""
     from phev_cosim.dp import pair_kernels
     from phev_cosim.dp.variants import RECOMMENDED
     from phev_cosim.validation.validate import ValidationConfig, problem_for
@@ -58,18 +56,14 @@ def test_the_stage_tables_do_not_depend_on_the_deal(monkeypatch):
     calls = []
     fill = pair_kernels._fill
     monkeypatch.setattr(pair_kernels, "_fill", lambda *a: (calls.append(a), fill(*a)))
-    prob = problem_for(ValidationConfig(cycle="udds"), RECOMMENDED, 41)
-    prob._mechanical_unique(np.arange(64))      # the tables
-    prob.stage(0)                               # the stage fields, written by the fill
-    assert len(calls) == 2 and not calls[0][14] and calls[1][14]
-    outputs = (12, 13, 19, 20, 21, 22, 23, 24)  # tables, then cost, feasibility, next node, aux, level, rise
-    for call in calls:
-        runs = []
-        for n_deal in (call[11], 1, 3, 7):
-            args = [np.zeros_like(a) if i in outputs else a for i, a in enumerate(call)]
-            args[11] = n_deal
-            fill(*args)
-            runs.append([args[i] for i in outputs])
-        for run in runs[1:]:
-            for got, want in zip(run, runs[0]):
-                np.testing.assert_array_equal(got, want)
+    problem_for(ValidationConfig(cycle="udds"), RECOMMENDED, 41).stage(0)
+    assert calls
+    *args, nt, out_f, out_b = calls[0]         # (the caller edits its outputs afterwards)
+    tables = []
+    for n_deal in (nt, 1, 3, 7):
+        f, b = np.zeros_like(out_f), np.zeros_like(out_b)
+        fill(*args, n_deal, f, b)
+        tables.append((f, b))
+    for f, b in tables[1:]:
+        np.testing.assert_array_equal(f, tables[0][0])
+        np.testing.assert_array_equal(b, tables[0][1])

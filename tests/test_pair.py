@@ -162,35 +162,19 @@ def test_pair_states_that_matter_are_covered():
 
 @pytest.mark.parametrize("variant", [v for v in ALL_VARIANTS if v.interpolation != "soc+omega"],
                          ids=lambda v: v.name)
-def test_a_chunks_compiled_stage_fields_equal_numpys(variant, monkeypatch):
-    """A stage chunk's fields (cost, feasibility, next engine-speed node, the pack's inputs, the
-    level) and rise bounds, which the compiled fill writes as it computes each pair, equal NumPy's:
-    the array model's tables, NumPy's fields of them and ``pack_rise_max``. Every variant, forced
-    start drop on and off, a flat and a graded road, one rise bound and bands of 128 SOC nodes (three
-    at 300 points)."""
-    import phev_cosim.dp.problem as problem
-    monkeypatch.setattr(problem, "RISE_CHUNK_BYTES", 1 << 40)       # every chunk's rise bound at once
-    cases = [(CYCLES["us06"](), 41, 128), (_graded(load_cycle("wltc_3b").window(1200, 1500)), 300, 128),
-             (load_cycle("udds").window(0, 200), 41, None)]
-    for cyc, n_s, band in cases:
-        prob = PHEVProblem(P, cyc, MeshSpec(n_s=n_s), variant)
-        prob.rise_band = band
-        for c0 in range(0, prob.n_steps, 64):
-            ks = np.arange(c0, min(c0 + 64, prob.n_steps))
-            a, inv_a, rise_a = prob._stage_chunk(ks)
-            prob.__dict__["_compiled_model"] = None
-            b, inv_b, rise_b = prob._stage_chunk(ks)
-            prob.__dict__.pop("_compiled_model")
-            assert np.array_equal(inv_a, inv_b)
-            assert np.array_equal(a["next1_w"][0], b["next1_w"][0]) and a["next1_w"][1] is b["next1_w"][1] is None
-            for name in ("cost", "feasible", "aux", "level1"):
-                assert (a[name] is b[name] is None) or (a[name].dtype == b[name].dtype and
-                                                        np.array_equal(a[name], b[name])), (name, c0)
-            assert (rise_a is rise_b is None) == (not variant.interpolation != "nearest")
-            if rise_a is not None:
-                assert rise_a.shape == b["cost"].shape + ((-(-n_s // band),) if band else ())
-                assert np.array_equal(rise_a, rise_b), c0
-        assert b["aux"][..., 1].any() == variant.forced_start_soc_drop
+def test_compiled_stage_fields_equal_numpys(variant):
+    """A stage chunk's fields (cost, feasibility, next engine-speed node, the pack's inputs) from
+    the compiled pass equal NumPy's, on the same tables; every variant, forced start drop on
+    and off."""
+    prob = PHEVProblem(P, CYCLES["us06"](), MeshSpec(n_s=41), variant)
+    tables, _ = prob._mechanical_unique(np.arange(prob.n_steps))
+    a = prob._stage_fields(tables, prob.input_case, prob.input_valid)
+    prob.__dict__["_compiled_model"] = None
+    b = prob._stage_fields(tables, prob.input_case, prob.input_valid)
+    assert np.array_equal(a["next1_w"][0], b["next1_w"][0]) and a["next1_w"][1] is b["next1_w"][1] is None
+    for name in ("cost", "feasible", "aux", "level1"):
+        assert (a[name] is b[name] is None) or (a[name].dtype == b[name].dtype and np.array_equal(a[name], b[name])), name
+    assert b["aux"][..., 1].any() == variant.forced_start_soc_drop
 
 
 def test_a_level_set_solve_does_not_read_blank_pairs():

@@ -22,12 +22,9 @@ import numba
 import numpy as np
 from numba.extending import intrinsic, register_jitable
 
-from ddp.engines import numba_helpers
 from ddp.engines.numba_helpers import deal as _deal
 
-from ..model import battery, pair, powertrain
-from . import pack_kernels, stage_kernels
-from .stage_kernels import pair_fields, rise_one
+from ..model import pair, powertrain
 
 _FLOAT_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin")
 _BOOL_FIELDS = ("feasible", "hard_feasible", "start")
@@ -55,24 +52,21 @@ for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed
             pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy", forceinline=True)(_fn)
 
-#: the pair model's source, the constants it takes from the array model, the rows' deal and the
-#: stage fields' rules (the pack current, the snap): the compiled driver's cache key
-_SOURCE_TAG = hashlib.sha256("".join(inspect.getsource(m) for m in (pair, powertrain, numba_helpers, stage_kernels,
-                                                                     pack_kernels, battery)).encode()).hexdigest()
+#: the pair model's source, the constants it takes from the array model and the rows' deal: the
+#: compiled driver's cache key
+_SOURCE_TAG = hashlib.sha256((inspect.getsource(pair) + inspect.getsource(powertrain) +
+                              inspect.getsource(_deal.py_func)).encode()).hexdigest()
 
 
 def _make_fill(tag: str):
     """The table fill, compiled parallel; the tag sits in its closure, which numba's disk cache
     keys it by."""
-    def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, nt, out_f, out_b, fields, fpar,
-             valid, values, ext, cost, feas, next1, aux, level1, rise):
+    def fill(par, flags, tab, v, a, cos_g, sin_g, with_off, w_on, torque, w_target, nt, out_f, out_b):
         """Every evaluated pair of every row and step (the layout of mechanical_blocks); the rows
-        on numba's ``nt`` threads (each writes its own slots). Without ``fields``, the tables
-        (``out_f``, ``out_b``); with it, the stage fields straight away (``cost`` to ``rise``,
-        :func:`_write_fields`), the tables not written."""
+        on numba's ``nt`` threads (each writes its own slots)."""
         _ = tag                 # in the closure, so in numba's cache key
         par, flags, tab = _borrowed(par), _borrowed(flags), _borrowed(tab)
-        n_t, nu, n_run = v.shape[0], (cost.shape[2] if fields else out_f.shape[3]), w_on.shape[0]
+        n_t, nu, n_run = v.shape[0], out_f.shape[3], w_on.shape[0]
         r0 = 1 if with_off else 0
         steer = flags[pair._F_STEER] != 0
         rule = flags[pair._F_LOOKUP]
@@ -131,10 +125,6 @@ def _make_fill(tag: str):
                     k = slot[j]
                     res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd, ws[j],
                                               fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])
-                    if fields:
-                        _write_fields(res, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux, level1,
-                                      rise)
-                        continue
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
                     out_f[2, t, r, j] = res[2]
@@ -143,39 +133,8 @@ def _make_fill(tag: str):
                     out_b[0, t, r, j] = res[5]
                     out_b[1, t, r, j] = res[6]
                     out_b[2, t, r, j] = res[7]
-                if fields and r < r0:
-                    # the "off" row's inputs past its two, not evaluated: the fields of its zeros in
-                    # the tables
-                    zero = (0.0, 0.0, 0.0, 0.0, 0.0, False, False, False)
-                    for j in range(nj, nu):
-                        _write_fields(zero, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux,
-                                      level1, rise)
 
     return numba.njit(cache=True, error_model="numpy", parallel=True)(fill)
-
-
-@register_jitable(error_model="numpy", forceinline=True)
-def _write_fields(res, t, r, j, steer, fpar, valid, values, ext, cost, feas, next1, aux, level1, rise):
-    """The stage fields of pair ``(t, r, j)`` from its result ``res`` (the tables' fields in their
-    order, :data:`_FLOAT_FIELDS` then :data:`_BOOL_FIELDS`), as mechanical_blocks and
-    ``PHEVProblem._stage_fields`` make them from the tables: a steered step's hard feasibility
-    is its feasibility and its level -1; ``fpar`` holds (grams to gallons, the trace-miss cost,
-    the forced start drop, dt / Q_pack, level set, uniform outer mesh, its x0 and dx); ``ext``
-    the pack table's extremes per band (rows: greatest and least ``V_oc``, least ``R_dis`` and
-    ``R_ch``), none for no rise bound."""
-    lvl = fpar[4] != 0.0
-    src = res[5] if (steer or not lvl) else res[6]
-    c, f, n1, d = pair_fields(res[1], res[2], res[3], res[7], src, valid[r, j], fpar[0], fpar[1], fpar[2], values,
-                              fpar[5] != 0.0, fpar[6], fpar[7])
-    cost[t, r, j] = c
-    feas[t, r, j] = f
-    next1[t, r, j] = n1
-    aux[t, r, j, 0] = res[0]
-    aux[t, r, j, 1] = d
-    if lvl:
-        level1[t, r, j] = -1.0 if steer else res[4]
-    for b in range(ext.shape[1]):
-        rise[t, r, j, b] = rise_one(res[0], d, ext[0, b], ext[1, b], ext[2, b], ext[3, b], fpar[3])
 
 
 def _make_driver(tag: str):
@@ -190,41 +149,6 @@ def _make_driver(tag: str):
 
 
 _fill, pair_one = _make_driver(_SOURCE_TAG)
-
-
-def _run(args, rows: int, out_f, out_b, fields) -> None:
-    """The fill of ``rows`` engine-speed rows on numba's threads; ``fields``: its arguments from
-    ``fields`` on."""
-    # the thread count as an argument: numba.get_num_threads() inside the fill would make it
-    # uncacheable (a dynamic global), compiled again by every process
-    threads = numba.get_num_threads()
-    if rows > 1 or threads == 1:
-        _fill(*args, threads, out_f, out_b, *fields)
-    else:
-        # a policy's one-row calls on one thread: waking the pool costs more than such a row. The
-        # same compiled fill, rather than a serial copy: that second compile of the pair model
-        # took about 4 s in every process of a new installation.
-        numba.set_num_threads(1)
-        try:
-            _fill(*args, 1, out_f, out_b, *fields)
-        finally:
-            numba.set_num_threads(threads)
-
-
-def _args(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque, w_target) -> tuple:
-    # contiguous and writeable: a read-only array (a grid's values) is a type of its own to numba,
-    # and a second compile of the fill
-    f64 = lambda x: np.require(x, float, ("C", "W"))  # noqa: E731
-    return (model.par, model.flags, model.tab, f64(v), f64(a), f64(cos_g), f64(sin_g), bool(with_off), f64(w_on),
-            f64(torque), f64(w_target))
-
-
-#: the fill's stage-field outputs where it writes the tables, and its tables where it writes the
-#: fields: one-element arrays of the same types, so that both calls are one compiled fill
-def _no_fields() -> tuple:
-    return (False, np.zeros(8), np.zeros((1, 1), np.bool_), np.zeros(1), np.zeros((4, 0)), np.zeros((1, 1, 1)),
-            np.zeros((1, 1, 1), np.bool_), np.zeros((1, 1, 1), np.int64), np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1)),
-            np.zeros((1, 1, 1, 0)))
 
 
 def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque,
@@ -242,34 +166,25 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     if with_off:
         out_f[:, :, 0, 2:] = 0.0
         out_b[:, :, 0, 2:] = False
-    _run(_args(model, v, a, cos_g, sin_g, w_on, with_off, torque, w_target), rows, out_f, out_b, _no_fields())
+    # contiguous and writeable: a read-only array (a grid's values) is a type of its own to numba,
+    # and a second compile of the fill
+    f64 = lambda x: np.require(x, float, ("C", "W"))
+    args = (model.par, model.flags, model.tab, f64(v), f64(a), f64(cos_g), f64(sin_g), bool(with_off), f64(w_on),
+            f64(torque), f64(w_target))
+    # the thread count as an argument: numba.get_num_threads() inside the fill would make it
+    # uncacheable (a dynamic global), compiled again by every process
+    threads = numba.get_num_threads()
+    if rows > 1 or threads == 1:
+        _fill(*args, threads, out_f, out_b)
+    else:
+        # a policy's one-row calls on one thread: waking the pool costs more than such a row. The
+        # same compiled fill, rather than a serial copy: that second compile of the pair model
+        # took about 4 s in every process of a new installation.
+        numba.set_num_threads(1)
+        try:
+            _fill(*args, 1, out_f, out_b)
+        finally:
+            numba.set_num_threads(threads)
     out = {name: out_f[i] for i, name in enumerate(_FLOAT_FIELDS)}
     out.update({name: out_b[i] for i, name in enumerate(_BOOL_FIELDS)})
     return out
-
-
-def stage_fields(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque, w_target, *, valid,
-                 grams_to_gallons: float, miss_cost: float, drop_soc: float, dtq: float, level_set: bool,
-                 outer, rise_ext) -> dict[str, np.ndarray]:
-    """A stage chunk's fields straight from the pair model, for the tables' arguments of
-    :func:`stage_tables`: what ``PHEVProblem._stage_fields`` makes of :func:`stage_tables`'
-    tables (with a steered step's hard feasibility its feasibility and its level -1, as
-    ``PHEVProblem.mechanical_blocks`` makes them), to the bit, in one pass that does not write the
-    tables; with ``rise_ext`` (the pack table's extremes per band, four rows) the rise bound too,
-    ``rise`` (``(T, rows, n_inputs, bands)``), else ``rise`` is None. ``valid``: ``(rows,
-    n_inputs)``; ``outer``: the engine-speed :class:`ddp.Grid`."""
-    n_t, rows, nu = len(v), int(with_off) + len(w_on), len(torque)
-    shape = (n_t, rows, nu)
-    ext = np.zeros((4, 0)) if rise_ext is None else np.require(np.stack(rise_ext), float, ("C", "W"))
-    fpar = np.array([grams_to_gallons, miss_cost, drop_soc, dtq, float(level_set), float(bool(outer.uniform)),
-                     float(outer.x0), float(outer.dx) if outer.dx else 1.0])
-    cost, feas, next1 = np.empty(shape), np.empty(shape, np.bool_), np.empty(shape, np.int64)
-    aux = np.empty(shape + (2,))
-    level1 = np.empty(shape if level_set else (1, 1, 1))
-    rise = np.empty(shape + (ext.shape[1],))
-    dummy_f, dummy_b = np.zeros((1, 1, 1, 1)), np.zeros((1, 1, 1, 1), np.bool_)
-    _run(_args(model, v, a, cos_g, sin_g, w_on, with_off, torque, w_target), rows, dummy_f, dummy_b,
-         (True, fpar, np.require(valid, np.bool_, ("C", "W")), np.require(outer.values, float, ("C", "W")), ext, cost,
-          feas, next1, aux, level1, rise))
-    return {"cost": cost, "feasible": feas, "level1": level1 if level_set else None, "next1_w": (next1, None),
-            "aux": aux, "rise": rise if rise_ext is not None else None}

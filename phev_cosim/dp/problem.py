@@ -371,7 +371,12 @@ class PHEVProblem:
         A steered engine goes from the node nearest each ``w_on`` to the input's next node.
         Without ``signals`` the compiled scalar model makes them where numba is present (formulation §7, "The
         stage tables come from a compiled scalar model"), else the NumPy array model, to the bit alike."""
-        w_next = self._steered_targets(w_on)
+        nu = self.n_inputs
+        n_run = 0 if w_on is None else len(w_on)
+        w_next = None
+        if n_run and self.speed_steps:
+            i_w = np.maximum(self.outer_grid.snap(np.asarray(w_on, float)), 1)
+            w_next = self.steer_target(i_w, np.arange(1, nu)[None, :])
         compiled = None if signals else self._compiled_model
         if compiled is not None:
             out = self._compiled_blocks(compiled, v, a, w_on, with_off, w_next, grade)
@@ -384,14 +389,6 @@ class PHEVProblem:
             out["hard_feasible"] = out["feasible"].copy()
             out["speed_margin"][:] = -1.0
         return out
-
-    def _steered_targets(self, w_on):
-        """A steered engine's next speed for every running input from the nodes nearest the
-        running engine speeds ``w_on`` (shape ``(R, 1)``; ``(R, n_inputs - 1)``), or None."""
-        if w_on is None or not len(w_on) or not self.speed_steps:
-            return None
-        i_w = np.maximum(self.outer_grid.snap(np.asarray(w_on, float)), 1)
-        return self.steer_target(i_w, np.arange(1, self.n_inputs)[None, :])
 
     @cached_property
     def _compiled_model(self):
@@ -407,17 +404,14 @@ class PHEVProblem:
         """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy
         model, in :meth:`_numpy_blocks`)."""
         from .pair_kernels import stage_tables
-        return stage_tables(model, *self._fill_args(v, a, w_on, with_off, w_next, grade))
-
-    def _fill_args(self, v, a, w_on, with_off, w_next, grade) -> tuple:
-        """The compiled fill's arguments for :meth:`mechanical_blocks`'s (but the pair model)."""
         n_t = np.shape(v)[0]
         # the road's angle as the array model sees it: cos 1 and sin 0 on a flat road give the
         # flat arithmetic exactly; NumPy's own cos and sin
         th = np.broadcast_to(np.asarray(grade, dtype=float).reshape(-1) if np.ndim(grade) else grade, (n_t,))
         w = np.zeros(0) if w_on is None else np.asarray(w_on, dtype=float).reshape(-1)
         wt = np.zeros((len(w), self.n_inputs - 1)) if w_next is None else w_next
-        return (np.reshape(v, -1), np.reshape(a, -1), np.cos(th), np.sin(th), w, with_off, self.input_torque[1], wt)
+        return stage_tables(model, np.reshape(v, -1), np.reshape(a, -1), np.cos(th), np.sin(th), w, with_off,
+                            self.input_torque[1], wt)
 
     def _numpy_blocks(self, v, a, w_on, with_off, w_next, signals, grade) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables (and any ``signals``) from the array model, block by block."""
@@ -460,18 +454,13 @@ class PHEVProblem:
         """The SOC-free tables of the distinct steps among ``ks`` (:meth:`mechanical_blocks` on the
         whole engine-speed mesh, shape ``(n_distinct, n_w, n_inputs)``) and, per step of ``ks``,
         its row among them."""
-        va, inv, g = self._distinct_steps(ks)
-        out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
-                                     grade=g)
-        return out, inv
-
-    def _distinct_steps(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray | float]:
-        """The distinct (speed, acceleration[, grade]) rows among steps ``ks``, per step its row
-        among them, and their grades (shape ``(n_distinct, 1, 1)``, 0.0 on a flat road)."""
         # a cycle repeats (speed, acceleration[, grade]) triples (standstill above all): evaluate each once
         cols = [self.cycle.speed[ks], self._accel[ks]] + ([] if self._grade is None else [self._grade[ks]])
         va, inv = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
-        return va, inv.ravel(), 0.0 if self._grade is None else va[:, 2, None, None]
+        g = 0.0 if self._grade is None else va[:, 2, None, None]
+        out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
+                                     grade=g)
+        return out, inv.ravel()
 
     def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
         """The SOC-free tables of steps ``ks``, shape ``(len(ks), n_w, n_inputs)``."""
@@ -551,6 +540,8 @@ class PHEVProblem:
         """A stage's fields from the SOC-free tables ``m`` (any leading shape ending in the
         engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
         lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
+        if self._compiled_model is not None and self.interpolation != "soc+omega" and m["P_batt"].ndim == 3:
+            return self._compiled_fields(m, valid, lvl)
         drop = self.forced_drop(m["start"])
         aux = np.stack([m["P_batt"], drop], axis=-1)
         return {
@@ -561,34 +552,20 @@ class PHEVProblem:
             "aux": aux,
         }
 
-    def _stage_chunk(self, ks: np.ndarray) -> tuple[dict, np.ndarray, np.ndarray | None]:
-        """The stage fields of the distinct steps among ``ks`` (shape ``(n_distinct, n_w,
-        n_inputs)``), per step of ``ks`` its row among them, and their rise bounds at once where
-        that is small (else None: one step at a time, per band of SOC nodes a chunk's can be
-        hundreds of MB)."""
-        n_b = len(self._rise_extremes[0]) if self.level_set else 0
-        whole = lambda n_t: self.level_set and n_t * len(self.outer_grid) * self.n_inputs * n_b * 8 <= RISE_CHUNK_BYTES  # noqa: E731
-        if self._compiled_model is None or self.interpolation == "soc+omega":
-            tables, inv = self._mechanical_unique(ks)
-            fields = self._stage_fields(tables, self.input_case, self.input_valid)
-            return fields, inv, self._rise_max(fields["aux"]) if whole(tables["P_batt"].shape[0]) else None
-        # the compiled pair model writes the fields as it computes each pair, the tables never
-        # written (the same numbers, tests/test_pair.py)
-        from .pair_kernels import stage_fields
-        va, inv, g = self._distinct_steps(ks)
-        w_on = self.outer_grid.values[1:, None]
-        tab = self._pack_tab
-        fields = stage_fields(self._compiled_model, *self._fill_args(va[:, 0], va[:, 1], w_on, True,
-                                                                     self._steered_targets(w_on), g),
-                              valid=self.input_valid, grams_to_gallons=float(self.params.grams_to_gallons),
-                              miss_cost=TRACE_MISS_COST,
-                              drop_soc=self.d_soc if self.options.forced_start_soc_drop else 0.0,
-                              dtq=float(tab[0, 3]), level_set=self.level_set, outer=self.outer_grid,
-                              rise_ext=self._rise_extremes if whole(len(va)) else None)
-        rise = fields.pop("rise")
-        if rise is not None and self.rise_band is None:
-            rise = rise[..., 0]              # one bound for all SOC nodes: no band axis
-        return fields, inv, rise
+    def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool) -> dict:
+        """:meth:`_stage_fields` of a stage chunk (``(steps, rows, n_inputs)``) by its compiled
+        twin, one pass instead of NumPy's several (the same numbers, ``tests/test_pair.py``)."""
+        from .stage_kernels import stage_fields
+        P = m["P_batt"]
+        g = self.outer_grid
+        cost, next1 = np.empty(P.shape), np.empty(P.shape, np.int64)
+        feas, aux = np.empty(P.shape, bool), np.empty(P.shape + (2,))
+        stage_fields(m["fuel_g"], m["miss_J"], P, m["start"], m["hard_feasible"] if lvl else m["feasible"],
+                     np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
+                     TRACE_MISS_COST, self.d_soc if self.options.forced_start_soc_drop else 0.0, g.values,
+                     bool(g.uniform), float(g.x0), float(g.dx) if g.dx else 1.0, cost, feas, next1, aux)
+        return {"cost": cost, "feasible": feas, "level1": m["speed_margin"] if lvl else None,
+                "next1_w": (next1, None), "aux": aux}
 
     def stage(self, k: int) -> Stage:
         # The model runs for STAGE_CHUNK steps at once (vectorised over time too: the mechanical
@@ -598,7 +575,13 @@ class PHEVProblem:
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
             # the stage fields of the distinct steps only; a step reads its row among them (steps
             # alike share those arrays, which the solver only reads)
-            self._chunk = (c0, *self._stage_chunk(ks))
+            tables, inv = self._mechanical_unique(ks)
+            fields = self._stage_fields(tables, self.input_case, self.input_valid)
+            # the rise bound of the chunk's distinct steps at once where that is small (one call,
+            # not one per step); else per step: per band of SOC nodes, a chunk's can be hundreds of MB
+            n_b = len(self._rise_extremes[0]) if self.level_set else 0
+            whole = self.level_set and fields["aux"][..., 0].size * n_b * 8 <= RISE_CHUNK_BYTES
+            self._chunk = (c0, fields, inv, self._rise_max(fields["aux"]) if whole else None)
         c, rise = self._chunk[1], self._chunk[3]
         i = int(self._chunk[2][k - c0])
         nxt, w = c["next1_w"]

@@ -1,13 +1,9 @@
-"""Compiled twins of a stage's NumPy bookkeeping: the pack's rise bound
-(:func:`phev_cosim.dp.problem.pack_rise_max`), the next engine-speed node (:meth:`ddp.Grid.snap`)
-and a pair's stage fields (:meth:`~phev_cosim.dp.problem.PHEVProblem._stage_fields`), the same
-numbers to the last bit (``tests/test_local_bound.py``, ``tests/test_pair.py``).
+"""Compiled twins of a stage's NumPy bookkeeping, for long drives: the pack's rise bound
+(:func:`phev_cosim.dp.problem.pack_rise_max`) and the next engine-speed node
+(:meth:`ddp.Grid.snap`), the same numbers to the last bit (``tests/test_local_bound.py``).
 
-Measured on the day-long drive at 621 SOC points, the rise bound's and the snap's NumPy passes
-were about a third of the stage tables' time. The per-pair rules (:func:`rise_one`,
-:func:`pair_fields`) are inlined into the table fill of :mod:`phev_cosim.dp.pair_kernels`, which
-writes a stage chunk's fields as it computes each pair. Compiled with ``cache=True``; used only
-where numba imports.
+Measured on the day-long drive at 621 SOC points, these two NumPy passes were about a third of
+the stage tables' time. Compiled with ``cache=True``; used only where numba imports.
 """
 import math
 
@@ -18,48 +14,22 @@ from ddp.engines.numba_helpers import snap_sorted
 from .pack_kernels import _current
 
 
-@numba.njit(forceinline=True, cache=True, error_model="numpy")
-def rise_one(p, d, voc_max, voc_min, rdis_min, rch_min, dtq):
-    """:func:`~phev_cosim.dp.problem.pack_rise_max` for one power ``p`` and forced drop ``d``,
-    given one band's extremes of the pack table."""
-    # no power, no current (exactly: 2 * 0 / (V + sqrt(V^2))); a blank pair has none
-    dis = p > 0
-    c = 0.0 if p == 0.0 else _current(voc_max if dis else voc_min, rdis_min if dis else rch_min, p)
-    r = -(0.0 if c != c else c) * dtq
-    if d > 0 and -d < r:
-        r = -d
-    return r + (1e-12 + 1e-9 * abs(r))
-
-
 @numba.njit(parallel=True, cache=True, error_model="numpy")
 def rise_max(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
     """:func:`~phev_cosim.dp.problem.pack_rise_max` over flat arrays of the powers ``P`` and
     forced drops ``drop``, given the pack table's extremes per band of SOC nodes (arrays, one
     entry per band; ``out``: one row per power, one column per band)."""
     for i in numba.prange(P.shape[0]):
+        p = P[i]
+        dis = p > 0
+        d = drop[i]
         for b in range(voc_max.shape[0]):
-            out[i, b] = rise_one(P[i], drop[i], voc_max[b], voc_min[b], rdis_min[b], rch_min[b], dtq)
-
-
-@numba.njit(forceinline=True, cache=True, error_model="numpy")
-def snap_one(values, uniform, x0, dx, x):
-    """:meth:`ddp.Grid.snap` of one value onto the sorted mesh ``values``."""
-    n = values.shape[0]
-    if n == 1:
-        return 0
-    if uniform:
-        u = math.floor((x - x0) / dx + 0.5)
-        return 0 if not (u > 0) else (n - 1 if u > n - 1 else int(u))
-    return snap_sorted(values, x)
-
-
-@numba.njit(forceinline=True, cache=True, error_model="numpy")
-def pair_fields(fuel_g, miss_J, w_next, start, feas_src, valid, g2g, miss_cost, drop_soc, values, uniform, x0, dx):
-    """One pair's stage fields from its SOC-free step (:meth:`PHEVProblem._stage_fields`, the
-    same arithmetic): the step cost, the feasibility, the next engine-speed node and the forced
-    start drop (0 where there is none)."""
-    return (fuel_g * g2g + miss_cost * miss_J, feas_src and valid, snap_one(values, uniform, x0, dx, w_next),
-            drop_soc if start else 0.0)
+            # no power, no current (exactly: 2 * 0 / (V + sqrt(V^2))); a blank pair has none
+            c = 0.0 if p == 0.0 else _current(voc_max[b] if dis else voc_min[b], rdis_min[b] if dis else rch_min[b], p)
+            r = -(0.0 if c != c else c) * dtq
+            if d > 0 and -d < r:
+                r = -d
+            out[i, b] = r + (1e-12 + 1e-9 * abs(r))
 
 
 def _make_snap(parallel: bool):
@@ -69,8 +39,16 @@ def _make_snap(parallel: bool):
     def snap(values, uniform, x0, dx, x, out):
         """:meth:`ddp.Grid.snap` of the flat array ``x`` onto the sorted mesh ``values``."""
         _ = parallel
+        n = values.shape[0]
         for i in numba.prange(x.shape[0]):
-            out[i] = snap_one(values, uniform, x0, dx, x[i])
+            xi = x[i]
+            if n == 1:
+                out[i] = 0
+            elif uniform:
+                u = math.floor((xi - x0) / dx + 0.5)
+                out[i] = 0 if not (u > 0) else (n - 1 if u > n - 1 else int(u))
+            else:
+                out[i] = snap_sorted(values, xi)
     return numba.njit(parallel=parallel, cache=True, error_model="numpy")(snap)
 
 
@@ -78,3 +56,30 @@ def _make_snap(parallel: bool):
 snap_many = _make_snap(True)
 #: for a policy's one row: starting the threads costs more than the loop (measured: 35 us a call)
 snap_row = _make_snap(False)
+
+
+@numba.njit(parallel=True, cache=True, error_model="numpy")
+def stage_fields(fuel_g, miss_J, P, start, feas_src, valid, w_next, g2g, miss_cost, drop_soc,
+                 values, uniform, x0, dx, cost, feas, next1, aux):
+    """:meth:`~phev_cosim.dp.problem.PHEVProblem._stage_fields` in one pass, for arrays of shape
+    ``(steps, rows, n_inputs)`` (``valid``: ``(rows, n_inputs)``): the step cost, the feasibility,
+    the next engine-speed node (:meth:`ddp.Grid.snap`) and the pack's inputs (the power and the
+    forced start drop ``drop_soc``, 0 where there is none), the same numbers as the NumPy passes."""
+    n_t, rows, nu = P.shape
+    n = values.shape[0]
+    for q in numba.prange(n_t * rows):
+        t = q // rows
+        r = q - t * rows
+        for u in range(nu):
+            cost[t, r, u] = fuel_g[t, r, u] * g2g + miss_cost * miss_J[t, r, u]
+            feas[t, r, u] = feas_src[t, r, u] and valid[r, u]
+            x = w_next[t, r, u]
+            if n == 1:
+                next1[t, r, u] = 0
+            elif uniform:
+                s = math.floor((x - x0) / dx + 0.5)
+                next1[t, r, u] = 0 if not (s > 0) else (n - 1 if s > n - 1 else int(s))
+            else:
+                next1[t, r, u] = snap_sorted(values, x)
+            aux[t, r, u, 0] = P[t, r, u]
+            aux[t, r, u, 1] = drop_soc if start[t, r, u] else 0.0
