@@ -1,0 +1,235 @@
+# ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 24)
+# writes the level-set kernel sources of speed round 24 into a folder, from the package's numba_kernels.py: the
+# exact edge summaries (edges: both regions beyond the block bound's range, summarised again when one of their
+# nodes changes; lowchg: the lower region alone; lowsum: the lower region, summarised again after any evaluation
+# that reaches it; diag: lowsum with counts in out_evals, for r24_diag.py) and the ablations, which are NOT exact
+# and only time what a part costs (noedge: both regions never visited; nobot, notop: one of them; noblocks: every
+# block closed by its table test; noeval: no evaluation in the main loop; edges_notop: edges, the upper region
+# never visited)
+# usage: python docs/measure/r24_variants.py <out folder>; then e.g. REC=A KB=<out>/kB_edges.py NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <out>/kA.py wltc_3b 221 3 3
+import os, sys
+out = sys.argv[1]
+os.makedirs(out, exist_ok=True)
+here = os.path.dirname(os.path.abspath(__file__))
+A = open(os.path.join(here, "..", "..", "ddp", "engines", "numba_kernels.py")).read()
+
+
+def rep(s, old, new, cnt=1):
+    assert s.count(old) == cnt, (old, s.count(old))
+    return s.replace(old, new)
+
+
+def write(name, s):
+    open(os.path.join(out, name), "w").write(s)
+
+
+write("kA.py", A)
+BLOCK = """                        end = min(bhi, ib)
+                        if col >= 0:"""
+write("kB_noedge.py", rep(A, BLOCK, BLOCK.replace("                        if col >= 0:", "                        if col < 0:\n                            i = end\n                            continue\n                        if col >= 0:")))
+for nm, cond in (("bot", "i < f0"), ("top", "i >= f1")):
+    write(f"kB_no{nm}.py", rep(A, BLOCK, BLOCK.replace("                        if col >= 0:", f"                        if {cond}:\n                            i = end\n                            continue\n                        if col >= 0:")))
+write("kB_noblocks.py", rep(A, """                            if lbv > 0.0:
+                                nrow += end - i""", """                            if True:
+                                nrow += end - i"""))
+RUN = """                    a, b = _next_run(om, a, ub0)
+                    if a == ub0:
+                        break
+"""
+write("kB_noeval.py", rep(A, RUN, RUN + """                    if True:
+                        evals += np.int64(b - a)
+                        a = b
+                        continue
+"""))
+
+# the lower region's summary, summarised again after any evaluation that reaches it
+s = A
+s = rep(s, '''PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables")}''',
+        '''PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_low_summary")}''')
+s = rep(s, '''INLINE_PARTS = frozenset({"_offer_run"})''', '''INLINE_PARTS = frozenset({"_offer_run", "_low_summary"})''')
+s = rep(s, '''def _order_inputs(''', '''def _low_summary(hi, bl, arg, floor2, x2vals):
+    """The nodes 0..hi-1 (each with a level floor above 0): over those at their floor the largest
+    arg-min and bl + x2, over the others the largest bl and bl + x2, the scale of the margin."""
+    ga = np.int64(-1)
+    gt = -np.inf
+    gb = -np.inf
+    xb = -np.inf
+    xt = -np.inf
+    mag = 0.0
+    for i in range(hi):
+        b = bl[i]
+        x = x2vals[i]
+        t = b + x
+        mag = max(mag, abs(b) + abs(x))
+        if b <= floor2[i]:
+            ga = max(ga, arg[i])
+            gt = max(gt, t)
+            gb = max(gb, b)
+        else:
+            xb = max(xb, b)
+            xt = max(xt, t)
+    return ga, gt, gb, xb, xt, mag
+
+
+def _order_inputs(''')
+s = rep(s, '''        for o in range(n_ord):
+            u = order[o]
+            ll, lj = LL[u], LJ[u]
+''', '''        lows = _low_summary(f0, bl, arg, floor2, x2vals)
+        low_dirty = False
+        uf0 = np.uint64(f0)
+        for o in range(n_ord):
+            u = order[o]
+            ll, lj = LL[u], LJ[u]
+            if low_dirty:
+                lows = _low_summary(f0, bl, arg, floor2, x2vals)
+                low_dirty = False
+            ga_, gt_, gb_, xb_, xt_, mag_ = lows
+            lv0 = (low2 - rise[i1, u, 0]) if local else -np.inf
+            m_ = lv0 - 1e-12 * (mag_ + abs(lv0) + 1.0)
+            low_closed = ((u > ga_) or (ll > gb_) or (gt_ < m_)) and ((ll > xb_) or (xt_ < m_))
+            lo_start = f0 if low_closed else 0
+''')
+s = rep(s, '''                for i in range(np.uint64(a0), np.uint64(ia)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, om)
+                if ia > a0:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))''',
+'''                a0s = min(max(a0, lo_start), ia)
+                nrow += a0s - a0
+                for i in range(np.uint64(a0s), np.uint64(ia)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, om)
+                if ia > a0s:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0s), np.uint64(ia))''')
+s = rep(s, BLOCK, '''                        end = min(bhi, ib)
+                        if i < lo_start:
+                            nrow += end - i
+                            i = end
+                            continue
+                        if col >= 0:''')
+s = rep(s, RUN, RUN + '''                    if a < uf0:
+                        low_dirty = True
+''')
+write("kB_lowsum.py", s)
+# the same with counts: inputs, closed by the summary, closed by the per-node masks, summaries made again
+d = s.replace("            lo_start = f0 if low_closed else 0\n", '''            lo_start = f0 if low_closed else 0
+            mc_ = True
+            for i_ in range(f0):
+                bli_ = bl[i_]
+                flo_ = max(floor2[i_], (low2 - rise[i1, u, 0] if local else -np.inf) - x2vals[i_])
+                op_ = (bli_ > 0.0) & (ll <= bli_) & ~((bli_ < flo_) | ((bli_ <= flo_) & (u > arg[i_])))
+                if op_:
+                    mc_ = False
+            DG += np.int64(low_closed) + 1024 * np.int64(mc_) + 1048576 * np.int64(low_dirty_prev)
+''')
+d = d.replace("""            if low_dirty:
+                lows = _low_summary(f0, bl, arg, floor2, x2vals)""", """            low_dirty_prev = low_dirty
+            if low_dirty:
+                lows = _low_summary(f0, bl, arg, floor2, x2vals)""")
+d = d.replace("        lows = _low_summary(f0, bl, arg, floor2, x2vals)\n        low_dirty = False\n",
+              "        lows = _low_summary(f0, bl, arg, floor2, x2vals)\n        low_dirty = False\n        DG = np.int64(0)\n")
+d = d.replace("        out_evals[i1] = evals", "        out_evals[i1] = DG + np.int64(n_ord) * 1073741824")
+write("kB_diag.py", d)
+
+# both regions, summarised again when one of their nodes changes
+s = A
+s = rep(s, '''PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables")}''',
+        '''PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_edge_summary",
+                         "_edge_closed")}''')
+s = rep(s, '''INLINE_PARTS = frozenset({"_offer_run"})''', '''INLINE_PARTS = frozenset({"_offer_run", "_edge_summary", "_edge_closed"})''')
+s = rep(s, '''def _order_inputs(''', '''def _edge_summary(lo, hi, bl, arg, floor2, x2vals):
+    """The nodes lo..hi-1 (each with a level floor above 0): over those at their floor the largest
+    arg-min, bl + x2 and bl; over the others the largest bl and bl + x2; the margin's scale."""
+    ga = np.int64(-1)
+    gt = -np.inf
+    gb = -np.inf
+    xb = -np.inf
+    xt = -np.inf
+    mag = 0.0
+    for i in range(lo, hi):
+        b = bl[i]
+        x = x2vals[i]
+        t = b + x
+        mag = max(mag, abs(b) + abs(x))
+        if b <= floor2[i]:
+            ga = max(ga, arg[i])
+            gt = max(gt, t)
+            gb = max(gb, b)
+        else:
+            xb = max(xb, b)
+            xt = max(xt, t)
+    return ga, gt, gb, xb, xt, mag
+
+
+def _edge_closed(u, ll, lvb, sm):
+    """Does every node of a summarised region stay closed to input u (row level bound ll, the
+    lower-limit bound lvb)?"""
+    ga, gt, gb, xb, xt, mag = sm
+    m = lvb - 1e-12 * (mag + abs(lvb) + 1.0)
+    return ((u > ga) or (ll > gb) or (gt < m)) and ((ll > xb) or (xt < m))
+
+
+def _order_inputs(''')
+s = rep(s, '''        for o in range(n_ord):
+            u = order[o]
+            ll, lj = LL[u], LJ[u]
+''', '''        uf0 = np.uint64(f0)
+        uf1 = np.uint64(f1)
+        lo_ok = f0 > 0 and (f0 - 1) // rband == 0
+        hb = f1 // rband
+        hi_ok = f1 < n2 and hb == (n2 - 1) // rband
+        lows = _edge_summary(0, f0, bl, arg, floor2, x2vals)
+        highs = _edge_summary(f1, n2, bl, arg, floor2, x2vals)
+        lo_dirty = False
+        hi_dirty = False
+        for o in range(n_ord):
+            u = order[o]
+            ll, lj = LL[u], LJ[u]
+            if lo_dirty:
+                lows = _edge_summary(0, f0, bl, arg, floor2, x2vals)
+                lo_dirty = False
+            if hi_dirty:
+                highs = _edge_summary(f1, n2, bl, arg, floor2, x2vals)
+                hi_dirty = False
+            lo_start = f0 if (lo_ok and _edge_closed(u, ll, (low2 - rise[i1, u, 0]) if local else -np.inf, lows)) else 0
+            hi_end = f1 if (hi_ok and _edge_closed(u, ll, (low2 - rise[i1, u, hb]) if local else -np.inf, highs)) else n2
+''')
+s = rep(s, '''                for i in range(np.uint64(a0), np.uint64(ia)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, om)
+                if ia > a0:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0), np.uint64(ia))''',
+'''                a0s = min(max(a0, lo_start), ia)
+                a1s = max(min(ia, hi_end), a0s)
+                nrow += (a0s - a0) + (ia - a1s)
+                for i in range(np.uint64(a0s), np.uint64(a1s)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_lo, bl, bj, arg, floor2, lvb, x2vals, om)
+                if a1s > a0s:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(a0s), np.uint64(a1s))''')
+s = rep(s, BLOCK, '''                        end = min(bhi, ib)
+                        if i < lo_start or i >= hi_end:
+                            nrow += end - i
+                            i = end
+                            continue
+                        if col >= 0:''')
+s = rep(s, '''                for i in range(np.uint64(ib), np.uint64(b0)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, om)
+                if b0 > ib:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ib), np.uint64(b0))''', '''                b1s = max(min(b0, hi_end), ib)
+                ibs = min(max(ib, lo_start), b1s)
+                nrow += (ibs - ib) + (b0 - b1s)
+                for i in range(np.uint64(ibs), np.uint64(b1s)):
+                    nrow += _mask(i, ll, lj, rowf, u, b_hi, bl, bj, arg, floor2, lvb, x2vals, om)
+                if b1s > ibs:
+                    ncr = _push_run(cr_a, cr_b, ncr, np.uint64(ibs), np.uint64(b1s))''')
+s = rep(s, '''                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
+                    a = b''', '''                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
+                        lo_dirty |= i2 < uf0
+                        hi_dirty |= i2 >= uf1
+                    a = b''')
+write("kB_edges.py", s)
+write("kB_lowchg.py", rep(s, "        hi_ok = f1 < n2 and hb == (n2 - 1) // rband\n", "        hi_ok = False\n"))
+write("kB_edges_notop.py", rep(s, "            hi_end = f1 if (hi_ok and _edge_closed(u, ll, (low2 - rise[i1, u, hb]) if local else -np.inf, highs)) else n2\n",
+                               "            hi_end = f1\n"))
