@@ -5,7 +5,8 @@
 # that reaches it; diag: lowsum with counts in out_evals, for r24_diag.py) and the ablations, which are NOT exact
 # and only time what a part costs (noedge: both regions never visited; nobot, notop: one of them; noblocks: every
 # block closed by its table test; noeval: no evaluation in the main loop; edges_notop: edges, the upper region
-# never visited)
+# never visited; noloop: no input taken after the guess; setuponly: each input's constants and bounds, no node
+# visited; noedge_noblocks: noedge and noblocks together; tblcount: counts in out_evals, for r24_diag.py tables)
 # usage: python docs/measure/r24_variants.py <out folder>; then e.g. REC=A KB=<out>/kB_edges.py NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <out>/kA.py wltc_3b 221 3 3
 import os, sys
 out = sys.argv[1]
@@ -36,6 +37,32 @@ RUN = """                    a, b = _next_run(om, a, ub0)
                     if a == ub0:
                         break
 """
+LOOP = """        for o in range(n_ord):
+            u = order[o]
+            ll, lj = LL[u], LJ[u]
+"""
+write("kB_noloop.py", rep(A, LOOP, LOOP.replace("range(n_ord)", "range(0)")))
+PIECES = """            # which nodes the row bounds and the per-node bounds (om) leave open: branch-free"""
+write("kB_setuponly.py", rep(A, PIECES, """            if b_lo < -1e300 and b_hi > 1e300:
+                evals += 1
+            continue
+""" + PIECES))
+NB = rep(A, """                            if lbv > 0.0:
+                                nrow += end - i""", """                            if True:
+                                nrow += end - i""")
+write("kB_noedge_noblocks.py", rep(NB, BLOCK, BLOCK.replace("                        if col >= 0:", "                        if col < 0:\n                            i = end\n                            continue\n                        if col >= 0:")))
+# counts in out_evals (for r24_diag.py tables): block table entries built, table tests, inputs ordered
+t = A
+for old in ["""                                tbl[s0, col] = t0
+""", """                                tbl[s0 + 1, col] = t1
+"""]:
+    t = rep(t, old, old + """                                NB += 1
+""")
+t = rep(t, """                            lbv = (c - mJ)""", """                            NT += 1
+                            lbv = (c - mJ)""")
+t = t.replace("        for o in range(n_ord):\n", "        NB = np.int64(0)\n        NT = np.int64(0)\n        for o in range(n_ord):\n", 1)
+t = t.replace("        out_evals[i1] = evals", "        out_evals[i1] = NB + NT * 1048576 + np.int64(n_ord) * 1099511627776")
+write("kB_tblcount.py", t)
 write("kB_noeval.py", rep(A, RUN, RUN + """                    if True:
                         evals += np.int64(b - a)
                         a = b
