@@ -5,7 +5,7 @@
 # that reaches it; diag: lowsum with counts in out_evals, for r24_diag.py) and the ablations, which are NOT exact
 # and only time what a part costs (noedge: both regions never visited; nobot, notop: one of them; noblocks: every
 # block closed by its table test; noeval: no evaluation in the main loop; edges_notop: edges, the upper region
-# never visited; noloop: no input taken after the guess; setuponly: each input's constants and bounds, no node
+# never visited; edges_run: edges, a region summarised again after any run of evaluations that reaches it; noloop: no input taken after the guess; setuponly: each input's constants and bounds, no node
 # visited; noedge_noblocks: noedge and noblocks together; tblcount: counts in out_evals, for r24_diag.py tables)
 # usage: python docs/measure/r24_variants.py <out folder>; then e.g. REC=A KB=<out>/kB_edges.py NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <out>/kA.py wltc_3b 221 3 3
 import os, sys
@@ -260,3 +260,11 @@ write("kB_edges.py", s)
 write("kB_lowchg.py", rep(s, "        hi_ok = f1 < n2 and hb == (n2 - 1) // rband\n", "        hi_ok = False\n"))
 write("kB_edges_notop.py", rep(s, "            hi_end = f1 if (hi_ok and _edge_closed(u, ll, (low2 - rise[i1, u, hb]) if local else -np.inf, highs)) else n2\n",
                                "            hi_end = f1\n"))
+E = rep(s, """                        arg[i2] = u
+                        lo_dirty |= i2 < uf0
+                        hi_dirty |= i2 >= uf1
+""", """                        arg[i2] = u
+""")
+write("kB_edges_run.py", rep(E, RUN, RUN + """                    lo_dirty |= a < uf0
+                    hi_dirty |= b > uf1
+"""))
