@@ -32,14 +32,16 @@ inner_level = None
 BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
+           "_region_summary", "_region_closed",
            "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
            "_mask", "_next_run", "_push_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
-PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables")}
+PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_region_summary",
+                         "_region_closed")}
 #: the parts inlined by LLVM into their callers (``forceinline``)
-INLINE_PARTS = frozenset({"_offer_run"})
+INLINE_PARTS = frozenset({"_offer_run", "_region_summary", "_region_closed"})
 
 
 def _offer_run(u, a, b, c, row, w1, g1, aux_u, x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
@@ -103,6 +105,45 @@ def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals,
                                 bl, bj, arg)
         a = b
     return evals
+
+
+def _region_summary(lo, hi, bl, arg, floor2, x2vals):
+    """The level-set kernel's summary of the inner nodes ``lo..hi-1``, each with a level floor
+    above 0 (no input makes it feasible), for :func:`_region_closed`: over the nodes at their
+    floor (``bl <= floor2``) the largest arg-min, level and level plus inner state; over the
+    others the largest level and level plus inner state; the largest ``|bl| + |x2|`` (the
+    rounding margin's scale). A node not yet reached (``bl`` infinite) keeps the region open."""
+    ga = np.int64(-1)
+    gt = -np.inf
+    gb = -np.inf
+    xb = -np.inf
+    xt = -np.inf
+    mag = 0.0
+    for i in range(lo, hi):
+        b = bl[i]
+        x = x2vals[i]
+        t = b + x
+        mag = max(mag, abs(b) + abs(x))
+        if b <= floor2[i]:
+            ga = max(ga, arg[i])
+            gt = max(gt, t)
+            gb = max(gb, b)
+        else:
+            xb = max(xb, b)
+            xt = max(xt, t)
+    return ga, gt, gb, xb, xt, mag
+
+
+def _region_closed(u, ll, lvb, sm):
+    """Does the per-node mask (:func:`ddp.engines.numba_helpers.mask`) close every node of a
+    region summarised by :func:`_region_summary` to input ``u`` (row level bound ``ll``, the
+    mask's lower-limit bound ``lvb``)? Each node is closed by a tie at its floor with a lower
+    input, by ``ll`` above its level, or by ``lvb - x2`` above its level, tested here as ``bl + x2
+    < lvb`` less a margin far above the rounding of either side; False wherever the summary
+    cannot tell."""
+    ga, gt, gb, xb, xt, mag = sm
+    m = lvb - 1e-12 * (mag + abs(lvb) + 1.0)
+    return ((u > ga) or (ll > gb) or (gt < m)) and ((ll > xb) or (xt < m))
 
 
 def _order_inputs(i1, cost, feas, valid, next1, next1_w, level1, lmin, jmin, LL, LJ, phase, order):
@@ -332,6 +373,14 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     with an infeasible node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always
     visited).
 
+    **The regions beyond the block bound's** (the nodes below ``f0`` and from ``f1`` on, whose
+    level floor is above 0: every input leaves them infeasible, and only their level can change).
+    Each is summarised (:func:`_region_summary`) and closed for an input by one test of the per-node
+    mask's own rules (:func:`_region_closed`) instead of a test per node; the input's pass over the
+    nodes then starts after the lower region or ends before the upper one. A summary is made
+    again after one of its nodes changed. Where a region spans two bands of the rise bound it is
+    visited node by node, as before.
+
     **A guess first** (``use_seed``: ``seed``, one input per state, e.g. the step after's
     choice). Before the inputs are taken in their order, each run of inner nodes with the same
     guessed input is evaluated for it, so that the bounds start from a near-best total instead
@@ -403,9 +452,33 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
         if use_seed:
             evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
                                 uniform, x0, dx, x2n, ok, g, jj, tw, bl, bj, arg)
+        # the regions below f0 and from f1 on, summarised for one test per input (each within one
+        # band of the rise bound, whose lower-limit bound it reads); made again only after a node
+        # of theirs changed, which is rare (recommended DDP, WLTC 3b, 221 SOC points: 1.3 M
+        # changes in 49 M evaluations there, docs/benchmarks.md, speed round 23)
+        uf0 = np.uint64(f0)
+        uf1 = np.uint64(f1)
+        lo_ok = f0 > 0 and (f0 - 1) // rband == 0
+        hb = f1 // rband
+        hi_ok = f1 < n2 and hb == (n2 - 1) // rband
+        lows = _region_summary(0, f0, bl, arg, floor2, x2vals)
+        highs = _region_summary(f1, n2, bl, arg, floor2, x2vals)
+        lo_dirty = False
+        hi_dirty = False
         for o in range(n_ord):
             u = order[o]
             ll, lj = LL[u], LJ[u]
+            if lo_dirty:
+                lows = _region_summary(0, f0, bl, arg, floor2, x2vals)
+                lo_dirty = False
+            if hi_dirty:
+                highs = _region_summary(f1, n2, bl, arg, floor2, x2vals)
+                hi_dirty = False
+            # the nodes this input's pass takes: the regions it cannot change left out (at the
+            # pass's ends, so that no band's piece does more work)
+            pa = f0 if (lo_ok and _region_closed(u, ll, (low2 - rise[i1, u, 0]) if local else -np.inf, lows)) else 0
+            pb = f1 if (hi_ok and _region_closed(u, ll, (low2 - rise[i1, u, hb]) if local else -np.inf, highs)) \
+                else n2
             rowf = ll <= 0.0
             c = cost[i1, u]
             r1 = next1[i1, u]
@@ -423,8 +496,6 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
             # passes over unsigned indices (no negative-index wrap-around), which LLVM vectorises
             nrow = 0
             ncr = 0
-            pa = 0
-            pb = n2
             bnd_i = 0
             bend = rband
             while pa < pb:
@@ -537,6 +608,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                         bl[i2] = lc
                         bj[i2] = jc
                         arg[i2] = u
+                        lo_dirty |= i2 < uf0
+                        hi_dirty |= i2 >= uf1
                     a = b
         ubase = np.uint64(base)
         for i2 in range(np.uint64(n2)):
