@@ -7,13 +7,14 @@ level), which evaluates every pair. The inner transition is the vehicle's pack s
 constant ``V_oc`` and ``R``, a shift of the SOC by the power's current, so that no kernel is
 compiled for this test alone."""
 import dataclasses
+import math
 
 import numpy as np
 import pytest
 
 from ddp import Grid, Stage, solve
 from ddp.engines.numba_helpers import _block_min_py, _cell_min_py
-from ddp.engines.numba_kernels import BW
+from ddp.engines.numba_kernels import _block_shift
 from phev_cosim.dp.pack_kernels import pack_level, pack_row
 from phev_cosim.dp.problem import inner_numpy, inner_numpy_level, pack_rise_max
 
@@ -114,16 +115,23 @@ def test_block_bound_and_guess_keep_the_exhaustive_choice(seed):
     assert np.array_equal(np.asarray(fast.level), np.asarray(full.level))
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_block_bound_is_below_every_node_bound_of_its_block(seed):
+def test_block_width_is_the_power_of_two_nearest_a_twelfth_of_the_row():
+    for n2 in range(1, 4000):
+        want = min(128, max(32, 2 ** round(math.log2(n2 / 12))))
+        assert 1 << _block_shift(n2) == want, n2
+    assert [1 << _block_shift(n) for n in (221, 621, 1621)] == [32, 64, 128]
+
+
+@pytest.mark.parametrize("seed, w", [(0, 32), (1, 32), (2, 64), (3, 128)])
+def test_block_bound_is_below_every_node_bound_of_its_block(seed, w):
     """The block bound against each node's local bound, by brute force: rows with leading and
-    scattered infinite nodes, bests of every kind (infinite, infeasible, below and above)."""
+    scattered infinite nodes, bests of every kind (infinite, infeasible, below and above), for
+    each block width the kernel takes."""
     rng = np.random.default_rng(seed)
-    w = BW
     n = 20 * w
     J = np.cumsum(rng.normal(-0.01, 0.05, n)) + 5.0
     J[: rng.integers(0, 30)] = np.inf
-    J[rng.random(n) < 0.05] = np.inf
+    J[rng.random(n) < 1.6 / w] = np.inf          # as many scattered infinite nodes a block at every width
     fin = np.where(np.isfinite(J), J, np.inf)
     pJ = np.minimum.accumulate(fin)
     mJ = 1e-13 * (np.abs(J[np.isfinite(J)]).max() + 1.0)
@@ -141,8 +149,9 @@ def test_block_bound_is_below_every_node_bound_of_its_block(seed):
             idx = np.arange(lo, lo + w)
             shift = rng.uniform(-0.4, 0.05)         # bests below the bounds (closed) and around them
             bj = c + np.where(np.isfinite(pJ[idx + K]), pJ[idx + K], 5.0) + shift + rng.normal(0.0, 0.02, w)
-            bj[rng.random(w) < 0.01] = np.inf
-            bl = np.where(rng.random(w) < 0.01, 1.0, -1.0)
+            # an infinite or infeasible best as often per block at every width
+            bj[rng.random(w) < 0.32 / w] = np.inf
+            bl = np.where(rng.random(w) < 0.32 / w, 1.0, -1.0)
             best = np.full(n, np.nan)
             lvl = np.full(n, np.nan)
             best[idx], lvl[idx] = bj, bl

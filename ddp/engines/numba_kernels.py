@@ -28,20 +28,18 @@ from .numba_helpers import weights_uniform as _weights_uniform
 #: bound to the problem's inner functions in each generated module
 inner_row = None
 inner_level = None
-#: inner nodes per block of the level-set kernel's block bound
-BW = 32
 
 __all__ = ["nearest_kernel", "level_kernel", "_offer_run", "_seed_runs", "_order_inputs", "_block_tables",
            "_region_summary", "_region_closed",
-           "math", "np", "numba", "BW", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
+           "math", "np", "numba", "_block_shift", "_below", "_block_min", "_blend", "_cell_min", "_deal", "_lin",
            "_mask", "_next_run", "_push_run", "_snap_sorted", "_weights", "_weights_uniform"]
 
 
 #: the plain parts each kernel's generated module compiles beside it (numba's plain pipeline)
 PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_region_summary",
-                         "_region_closed")}
+                         "_region_closed", "_block_shift")}
 #: the parts inlined by LLVM into their callers (``forceinline``)
-INLINE_PARTS = frozenset({"_offer_run", "_region_summary", "_region_closed"})
+INLINE_PARTS = frozenset({"_offer_run", "_region_summary", "_region_closed", "_block_shift"})
 
 
 def _offer_run(u, a, b, c, row, w1, g1, aux_u, x2vals, tab, J_next, L_next, uniform, x0, dx, x2n, ok, g, jj, tw,
@@ -105,6 +103,18 @@ def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals,
                                 bl, bj, arg)
         a = b
     return evals
+
+
+def _block_shift(n2):
+    """The log2 of the level-set kernel's block width for ``n2`` inner nodes: blocks of 32, 64 or
+    128 nodes, the power of two nearest ``n2 / 12`` (about a dozen blocks a row). A block test
+    costs about what testing a block's nodes one by one costs once it fails; wider blocks took
+    the recommended DDP's kernel 0.89-0.93x the time at 1621 SOC points and 1.15-1.18x at 221
+    (128 against 32 nodes, docs/benchmarks.md, speed round 24)."""
+    bsh = 5
+    while bsh < 7 and n2 * n2 > 288 * (1 << (2 * bsh)):     # n2 / 12 above 2 ** (bsh + 1/2)
+        bsh += 1
+    return bsh
 
 
 def _region_summary(lo, hi, bl, arg, floor2, x2vals):
@@ -359,7 +369,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     below that cannot change; at it, only by a tie with a lower input index, so an input above
     its arg-min skips it.
 
-    **A block bound** (with the local bound). The inner nodes fall into blocks of ``BW``, less
+    **A block bound** (with the local bound). The inner nodes fall into blocks of 32, 64 or 128
+    (:func:`_block_shift`), less
     the nodes before the first and after the last whose level floor is at most 0: no input makes
     those feasible, and they are visited one by one. For an input whose local bound reads the
     next row at shift ``K + tK`` (``0 <= tK < 1``), every node ``i`` of a block has ``bound(i) -
@@ -424,7 +435,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     f1 = n2
     while f1 > f0 and floor2[f1 - 1] > 0.0:
         f1 -= 1
-    ncol = (n2 + BW - 1) // BW
+    bsh = _block_shift(n2)
+    bw = 1 << bsh
+    ncol = (n2 + bw - 1) >> bsh
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
@@ -524,15 +537,15 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
                     off = np.uint64(row + K)
                     i = ia
                     while i < ib:
-                        # the block of node i: the nodes of its BW-block within f0..f1-1, or
+                        # the block of node i: the nodes of its bw-block within f0..f1-1, or
                         # a run of nodes that no input makes feasible below f0 or from f1 on
                         # (no table)
                         if i < f0:
                             blo, bhi, col = 0, f0, -1
                         elif i < f1:
-                            col = i // BW
-                            blo = max(col * BW, f0)
-                            bhi = min(col * BW + BW, f1)
+                            col = i >> bsh
+                            blo = max(col << bsh, f0)
+                            bhi = min((col << bsh) + bw, f1)
                         else:
                             blo, bhi, col = f1, n2, -1
                         end = min(bhi, ib)
