@@ -3,7 +3,7 @@
 # summary closes, those whose lower region the per-node masks close, and the summaries made again; with "tables" as
 # a fifth argument kB_tblcount.py's instead: outer nodes, inputs, block table tests and table entries built (decoded
 # from out_evals)
-# usage: NUMBA_THREADING_LAYER=omp python docs/measure/r24_diag.py <folder of r24_variants.py> <cycle> <SOC points> [every k-th step] [tables]
+# usage: NUMBA_THREADING_LAYER=omp python docs/measure/r24_diag.py <out folder of r24_variants.py> <cycle> <SOC points> [every k-th step] [tables]
 import sys, os
 d, cyc, n_s = sys.argv[1], sys.argv[2], sys.argv[3]
 every = sys.argv[4] if len(sys.argv) > 4 else "3"

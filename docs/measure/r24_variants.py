@@ -7,12 +7,17 @@
 # block closed by its table test; noeval: no evaluation in the main loop; edges_notop: edges, the upper region
 # never visited; edges_run: edges, a region summarised again after any run of evaluations that reaches it; noloop: no input taken after the guess; setuponly: each input's constants and bounds, no node
 # visited; noedge_noblocks: noedge and noblocks together; tblcount: counts in out_evals, for r24_diag.py tables)
-# usage: python docs/measure/r24_variants.py <out folder>; then e.g. REC=A KB=<out>/kB_edges.py NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <out>/kA.py wltc_3b 221 3 3
-import os, sys
-out = sys.argv[1]
+# kB_clip, kB_cliprun: edges, lowchg's dirty flags, with the regions left out by starting or ending the pass over the
+# nodes (no work in each band's piece): what commit 530d5ef keeps. With a second source (commit 530d5ef's kernel):
+# kN.py, that source, and kN_bw64, kN_bw128 (blocks of 64 or 128 nodes), kN_bwrule (blocks by n2: what commit
+# 2ca5373 keeps)
+# usage: git show 74e4056:ddp/engines/numba_kernels.py > /tmp/k0.py; git show 530d5ef:ddp/engines/numba_kernels.py > /tmp/k1.py
+#        python docs/measure/r24_variants.py /tmp/k0.py <out folder> [/tmp/k1.py]
+#        then e.g. REC=A KB=<out>/kB_edges.py NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <out>/kA.py wltc_3b 221 3 3
+import os, re, sys
+A = open(sys.argv[1]).read()
+out = sys.argv[2]
 os.makedirs(out, exist_ok=True)
-here = os.path.dirname(os.path.abspath(__file__))
-A = open(os.path.join(here, "..", "..", "ddp", "engines", "numba_kernels.py")).read()
 
 
 def rep(s, old, new, cnt=1):
@@ -268,3 +273,59 @@ E = rep(s, """                        arg[i2] = u
 write("kB_edges_run.py", rep(E, RUN, RUN + """                    lo_dirty |= a < uf0
                     hi_dirty |= b > uf1
 """))
+
+# the regions left out at the pass's ends
+C = A
+C = rep(C, '''PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables")}''',
+        '''PARTS = {"level_kernel": ("_offer_run", "_seed_runs", "_order_inputs", "_block_tables", "_edge_summary",
+                         "_edge_closed")}''')
+C = rep(C, '''INLINE_PARTS = frozenset({"_offer_run"})''', '''INLINE_PARTS = frozenset({"_offer_run", "_edge_summary", "_edge_closed"})''')
+i0, i1 = s.index("def _edge_summary("), s.index("def _order_inputs(")
+C = rep(C, "def _order_inputs(", s[i0:i1] + "def _order_inputs(")
+i0 = s.index("        uf0 = np.uint64(f0)\n")
+i1 = s.index("\n", s.index("            hi_end = f1 if")) + 1
+C = rep(C, LOOP, s[i0:i1])
+C = rep(C, """            pa = 0
+            pb = n2
+""", """            pa = lo_start
+            pb = hi_end
+""")
+C = rep(C, '''                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
+                    a = b''', '''                        bl[i2] = lc
+                        bj[i2] = jc
+                        arg[i2] = u
+                        lo_dirty |= i2 < uf0
+                        hi_dirty |= i2 >= uf1
+                    a = b''')
+write("kB_clip.py", C)
+CR = rep(C, '''                        arg[i2] = u
+                        lo_dirty |= i2 < uf0
+                        hi_dirty |= i2 >= uf1
+''', '''                        arg[i2] = u
+''')
+write("kB_cliprun.py", rep(CR, RUN, RUN + """                    lo_dirty |= a < uf0
+                    hi_dirty |= b > uf1
+"""))
+
+if len(sys.argv) > 3:
+    N = open(sys.argv[3]).read()
+    write("kN.py", N)
+    i = N.index("def level_kernel(")
+    for w in (64, 128):
+        write(f"kN_bw{w}.py", N[:i] + re.sub(r"\bBW\b", str(w), N[i:]))
+    R = rep(N, """    ncol = (n2 + BW - 1) // BW
+""", """    # blocks of 32, 64 or 128 nodes: the power of two nearest n2 / 12, about a dozen blocks a row
+    bsh = 5
+    while bsh < 7 and n2 * n2 > 288 * (1 << (2 * bsh)):
+        bsh += 1
+    bw = 1 << bsh
+    ncol = (n2 + bw - 1) >> bsh
+""")
+    R = rep(R, """                            col = i // BW
+                            blo = max(col * BW, f0)
+                            bhi = min(col * BW + BW, f1)""", """                            col = i >> bsh
+                            blo = max(col << bsh, f0)
+                            bhi = min((col << bsh) + bw, f1)""")
+    write("kN_bwrule.py", R)
