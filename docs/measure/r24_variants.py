@@ -1,5 +1,5 @@
 # ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 24)
-# writes the level-set kernel sources of speed round 24 into a folder, from the package's numba_kernels.py: the
+# writes the level-set kernel sources of speed round 24 into a folder, from a given numba_kernels.py (74e4056's): the
 # exact edge summaries (edges: both regions beyond the block bound's range, summarised again when one of their
 # nodes changes; lowchg: the lower region alone; lowsum: the lower region, summarised again after any evaluation
 # that reaches it; diag: lowsum with counts in out_evals, for r24_diag.py) and the ablations, which are NOT exact
@@ -7,7 +7,7 @@
 # block closed by its table test; noeval: no evaluation in the main loop; edges_notop: edges, the upper region
 # never visited; edges_run: edges, a region summarised again after any run of evaluations that reaches it; noloop: no input taken after the guess; setuponly: each input's constants and bounds, no node
 # visited; noedge_noblocks: noedge and noblocks together; tblcount: counts in out_evals, for r24_diag.py tables)
-# kB_clip, kB_cliprun: edges, lowchg's dirty flags, with the regions left out by starting or ending the pass over the
+# kB_clip, kB_cliprun: edges' (and edges_run's) dirty flags, with the regions left out by starting or ending the pass over the
 # nodes (no work in each band's piece): what commit 530d5ef keeps. With a second source (commit 530d5ef's kernel):
 # kN.py, that source, and kN_bw64, kN_bw128 (blocks of 64 or 128 nodes), kN_bwrule (blocks by n2: what commit
 # 2ca5373 keeps)
