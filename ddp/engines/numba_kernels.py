@@ -107,10 +107,10 @@ def _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals,
 
 def _block_shift(n2):
     """The log2 of the level-set kernel's block width for ``n2`` inner nodes: blocks of 32, 64 or
-    128 nodes, the power of two nearest ``n2 / 12`` (about a dozen blocks a row). A block test
-    costs about what testing a block's nodes one by one costs once it fails; wider blocks took
-    the recommended DDP's kernel 0.89-0.93x the time at 1621 SOC points and 1.15-1.18x at 221
-    (128 against 32 nodes, docs/benchmarks.md, speed round 24)."""
+    128 nodes, the power of two nearest ``n2 / 12`` (about a dozen blocks a row). Wider blocks
+    mean fewer block tests and more nodes tested one by one where a test fails: 128 nodes against
+    32 took the recommended DDP's kernel 0.89-0.93x the time at 1621 SOC points and 1.15-1.18x at
+    221 (docs/benchmarks.md, speed round 24)."""
     bsh = 5
     while bsh < 7 and n2 * n2 > 288 * (1 << (2 * bsh)):     # n2 / 12 above 2 ** (bsh + 1/2)
         bsh += 1
@@ -384,8 +384,8 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     with an infeasible node or an infinite ``J`` at a cell's lower node has ``T = -inf`` (always
     visited).
 
-    **The regions beyond the block bound's** (the nodes below ``f0`` and from ``f1`` on, whose
-    level floor is above 0: every input leaves them infeasible, and only their level can change).
+    **The regions outside the blocks** (the nodes below ``f0`` and from ``f1`` on, whose level
+    floor is above 0: every input leaves them infeasible, and only their level can change).
     Each is summarised (:func:`_region_summary`) and closed for an input by one test of the per-node
     mask's own rules (:func:`_region_closed`) instead of a test per node; the input's pass over the
     nodes then starts after the lower region or ends before the upper one. A summary is made
