@@ -202,9 +202,9 @@ class PHEVProblem:
 
     infeasible_cost = INFEASIBLE_COST
     #: the level-set stages' rise bound: one per band of this many SOC nodes, best a multiple of
-    #: the kernel's blocks of 32; None: one bound over all SOC nodes (set it before the first
-    #: stage). Bands of 128 made the kernel 0.84x on WLTC 3b at 1621 points, 1.01-1.04x on UDDS
-    #: (docs/benchmarks.md, speed round 11).
+    #: the kernel's blocks (32, 64 or 128 nodes); None: one bound over all SOC nodes (set it
+    #: before the first stage). Bands of 128 made the kernel 0.84x on WLTC 3b at 1621 points,
+    #: 1.01-1.04x on UDDS (docs/benchmarks.md, speed round 11).
     rise_band: int | None = 128
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
