@@ -71,6 +71,11 @@ def _make_fill(tag: str):
         steer = flags[pair._F_STEER] != 0
         rule = flags[pair._F_LOOKUP]
         R, S, RpS = par[pair._R], par[pair._S], par[pair._RPS]
+        # a blanking model returns a pair whose M/G1 speed is out of range blank at its first test
+        # (pair_step_road): known per booked speed and, at mid-step, per row before the pair model
+        blank = flags[pair._F_BLANK] != 0
+        mid_w = flags[pair._F_MID_W] != 0
+        s_lo, s_hi = par[pair._M1_SMIN], par[pair._M1_SMAX]
         # a row's work falls with its engine speed (fewer feasible pairs), and prange hands each thread
         # a contiguous block: dealt as the DDP kernels deal theirs (in static halves the first thread
         # had 56% of the recommended DDP's work on WLTC 3b, docs/benchmarks.md, speed round 22)
@@ -83,6 +88,7 @@ def _make_fill(tag: str):
             cs = np.empty(nj, np.int64)
             w0s, tes, wts, ws, fs = np.empty(nj), np.empty(nj), np.empty(nj), np.empty(nj), np.empty(nj)
             pws, pw0s, pwts = np.empty(nj), np.empty(nj), np.empty(nj)
+            egone = np.empty(nj, np.bool_)
             # the row's distinct booked engine speeds (bit for bit, the sign of a zero too): M/G1's
             # speed, so its place on the map's speed axis, is one per step for all inputs booked
             # at the same speed
@@ -102,6 +108,11 @@ def _make_fill(tag: str):
                 fs[j] = pair.fuel_rate(par, flags, tab, case, w, T_e if case == pair.ON2ON else 0.0)
                 pws[j], pw0s[j] = pair.polyval(tab, w), pair.polyval(tab, w0)
                 pwts[j] = pair.polyval(tab, wt) if case == pair.ON2ON and steer else np.nan
+                # the engine's torque limits at the booked speed and, at mid-step, at both ends:
+                # the same for every step (a blanking model's pair out of them is blank)
+                eg = case == pair.ON2ON and (T_e < 0 or T_e > par[pair._E_TMAX] or T_e > pws[j])
+                eg = eg or (mid_w and case == pair.ON2ON and (T_e > pw0s[j] or (steer and T_e > pwts[j])))
+                egone[j] = blank and eg
                 k = 0
                 while k < ns and not (sw[k] == w and math.copysign(1.0, sw[k]) == math.copysign(1.0, w)):
                     k += 1
@@ -112,19 +123,30 @@ def _make_fill(tag: str):
             si = np.empty(ns, np.int64)
             swi = np.empty(ns)
             sin1 = np.empty(ns, np.bool_)
+            gone = np.empty(ns, np.bool_)
+            w0r = w0s[0]
             for t in range(n_t):
                 # what every pair of a step shares, once per row and step, as a tuple rather than a
                 # row view of an array, which numba counts in and out at every pair: the fill took
                 # about 7-9% less (docs/benchmarks.md, speed round 17)
                 rd = pair.road_step(par, flags, tab, v[t], a[t], cos_g[t], sin_g[t])
                 wr2 = rd[pair._RD_WR2]
+                # M/G1's speed at the step's start, at mid-step the same for the whole row
+                s0 = (RpS * w0r - R * rd[pair._RD_WR2_0]) / S
+                row_gone = blank and mid_w and (s0 < s_lo or s0 > s_hi)
                 for k in range(ns):
                     # M/G1's speed as pair_step_road computes it, the same expression
-                    si[k], swi[k], sin1[k] = pair.speed_axis(tab, pair.MG1, (RpS * sw[k] - R * wr2) / S, rule)
+                    s1 = (RpS * sw[k] - R * wr2) / S
+                    gone[k] = row_gone or (blank and (s1 < s_lo or s1 > s_hi))
+                    if not gone[k]:
+                        si[k], swi[k], sin1[k] = pair.speed_axis(tab, pair.MG1, s1, rule)
                 for j in range(nj):
                     k = slot[j]
-                    res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd, ws[j],
-                                              fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])
+                    if gone[k] or egone[j]:
+                        res = (0.0, 0.0, 0.0, w0s[j], 0.0, False, False, cs[j] == pair.OFF2ON)
+                    else:
+                        res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd,
+                                                  ws[j], fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])
                     out_f[0, t, r, j] = res[0]
                     out_f[1, t, r, j] = res[1]
                     out_f[2, t, r, j] = res[2]
