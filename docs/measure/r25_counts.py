@@ -3,7 +3,8 @@
 # commit 8cfeca2, whose kernel is 0b30dff's) into a folder, and runs them with kab.py. Each counting copy returns four
 # counts per outer node in out_evals, 16 bits each (so its "evals" column is meaningless):
 #   blocks: block table tests; of them closed by the table; of them with a bound of -inf or NaN; input passes
-#   masks:  open blocks (table bound not above 0) whose per-node masks then open no node; input passes; -; -
+#   masks:  open blocks (table bound not above 0) whose per-node masks then open no node; input passes; of the first,
+#           those with a bound of -inf or NaN; -
 #   split:  main-loop evaluations at nodes whose best is infeasible (bl > 0); of them with the same level as the best
 #           (a tie); of them worse because of the next row's level alone (lv above g and the outer level); evaluations
 #           at feasible nodes
@@ -61,7 +62,8 @@ variants["masks"] = rep(rep(counting(BODY), "            rowf = ll <= 0.0\n     
                             "            rowf = ll <= 0.0\n            c1 += 1\n            c = cost[i1, u]"), MASKS,
                         MASKS.replace("                        for ii", "                        anyopen = False\n                        for ii")
                         + "                            anyopen = anyopen or om[ii]\n"
-                        + "                        if col >= 0 and not anyopen:\n                            c0 += 1\n")
+                        + "                        if col >= 0 and not anyopen:\n                            c0 += 1\n"
+                        + "                            if lbv != lbv or lbv == -np.inf:\n                                c2 += 1\n")
 s = counting(BODY)
 s = rep(s, EVAL, """                    for i2 in range(a, b):
                         wasinf = bl[i2] > 0.0
