@@ -10,11 +10,13 @@
 #           at feasible nodes
 #   where:  main-loop evaluations at infeasible nodes below f0 (the lower region beyond the SOC limit), from f0 to
 #           the middle of the row, from the middle to f1, from f1 on (the upper region)
+#   bands:  pieces of a pass (one per band of the rise bound) with a block table test; of them with every test closed;
+#           the tests in those; all tests
 #   level:  main-loop evaluations at infeasible nodes; of them that a local level bound (the next row's running minimum
 #           of L up to x2 + rise, cell_min as the cost bound, less the row's margin) would skip; -; -
 # and kB_hoist.py (exact, a timing variant): each thread's scratch arrays made once per step, not once per outer node.
 # usage: git show 8cfeca2:ddp/engines/numba_kernels.py > /tmp/kA.py
-#        python docs/measure/r25_counts.py /tmp/kA.py <out folder> [blocks|masks|split|where|level ...]
+#        python docs/measure/r25_counts.py /tmp/kA.py <out folder> [blocks|masks|split|where|bands|level ...]
 #        (with modes: each counting copy run on every 3rd step of WLTC 3b at 221 points, one round)
 #        KB=<out>/kB_hoist.py NUMBA_THREADING_LAYER=omp python docs/measure/kab.py <out>/kA.py wltc_3b 221 3 4
 import os, subprocess, sys
@@ -95,6 +97,13 @@ variants["where"] = rep(counting(BODY), EVAL, """                    for i2 in r
                         if not ok[i2]:
                             continue
                         j = np.uint64(row + jj[i2])""")
+b = counting(BODY)
+b = rep(b, "                if ib > ia:\n", "                nbt = 0\n                nbc = 0\n                if ib > ia:\n")
+b = rep(b, TEST, "                            nbt += 1\n                            if lbv > 0.0:\n"
+        "                                nbc += 1\n                                nrow += end - i")
+variants["bands"] = rep(b, "                bnd_i += 1\n", "                if nbt > 0:\n                    c0 += 1\n"
+                        "                    c3 += nbt\n                    if nbc == nbt:\n                        c1 += 1\n"
+                        "                        c2 += nbt\n                bnd_i += 1\n")
 s = counting(BODY)
 s = rep(s, "    pJ = np.empty(J_next.shape[0] if local else 1)\n",
         "    pJ = np.empty(J_next.shape[0] if local else 1)\n    pL = np.empty(J_next.shape[0])\n    marL = np.empty(n1n)\n")
