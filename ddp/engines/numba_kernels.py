@@ -438,6 +438,13 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
     bsh = _block_shift(n2)
     bw = 1 << bsh
     ncol = (n2 + bw - 1) >> bsh
+    # the regions below f0 and from f1 on are summarised (below) where each lies within one band of
+    # the rise bound, whose lower-limit bound its test reads
+    uf0 = np.uint64(f0)
+    uf1 = np.uint64(f1)
+    lo_ok = f0 > 0 and (f0 - 1) // rband == 0
+    hb = f1 // rband
+    hi_ok = f1 < n2 and hb == (n2 - 1) // rband
     deal = _deal(n1, nt)
     for jd in numba.prange(n1):
         i1 = deal[jd]
@@ -465,15 +472,9 @@ def level_kernel(cost, feas, valid, next1, next1_w, level1, aux, rise, rband, lo
         if use_seed:
             evals += _seed_runs(i1, base, seed, phase, cost, next1, next1_w, level1, aux, x2vals, tab, J_next, L_next,
                                 uniform, x0, dx, x2n, ok, g, jj, tw, bl, bj, arg)
-        # the regions below f0 and from f1 on, summarised for one test per input (each within one
-        # band of the rise bound, whose lower-limit bound it reads); made again only after a node
-        # of theirs changed, which is rare (recommended DDP, WLTC 3b, 221 SOC points: 1.3 M
-        # changes in 49 M evaluations there, docs/benchmarks.md, speed round 23)
-        uf0 = np.uint64(f0)
-        uf1 = np.uint64(f1)
-        lo_ok = f0 > 0 and (f0 - 1) // rband == 0
-        hb = f1 // rband
-        hi_ok = f1 < n2 and hb == (n2 - 1) // rband
+        # the regions' summaries, for one test per input; made again only after a node of theirs
+        # changed, which is rare (recommended DDP, WLTC 3b, 221 SOC points: 1.3 M changes in 49 M
+        # evaluations there, docs/benchmarks.md, speed round 23)
         lows = _region_summary(0, f0, bl, arg, floor2, x2vals)
         highs = _region_summary(f1, n2, bl, arg, floor2, x2vals)
         lo_dirty = False

@@ -110,9 +110,9 @@ def _make_fill(tag: str):
                 pwts[j] = pair.polyval(tab, wt) if case == pair.ON2ON and steer else np.nan
                 # the engine's torque limits at the booked speed and, at mid-step, at both ends:
                 # the same for every step (a blanking model's pair out of them is blank)
-                eg = case == pair.ON2ON and (T_e < 0 or T_e > par[pair._E_TMAX] or T_e > pws[j])
-                eg = eg or (mid_w and case == pair.ON2ON and (T_e > pw0s[j] or (steer and T_e > pwts[j])))
-                egone[j] = blank and eg
+                egone[j] = blank and case == pair.ON2ON and (
+                    T_e < 0 or T_e > par[pair._E_TMAX] or T_e > pws[j]
+                    or (mid_w and (T_e > pw0s[j] or (steer and T_e > pwts[j]))))
                 k = 0
                 while k < ns and not (sw[k] == w and math.copysign(1.0, sw[k]) == math.copysign(1.0, w)):
                     k += 1
