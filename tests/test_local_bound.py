@@ -107,6 +107,20 @@ def test_rise_bands_that_do_not_cover_the_soc_mesh_are_refused(params, udds):
         check_problem(prob)
 
 
+def test_default_rise_band_is_the_least_multiple_of_128_nodes_with_at_most_four_bands(params, udds):
+    """The default band, against its rule counted out by hand: 128 nodes up to 512 SOC points
+    (221: two bands), 256 up to 1024 (621: three), 384 up to 1536, 512 from there to 2048 (1621:
+    four); and a problem starts with its own mesh's band."""
+    from phev_cosim.dp.problem import rise_band_for
+    want = {1: 128, 221: 128, 512: 128, 513: 256, 621: 256, 1024: 256, 1025: 384, 1421: 384, 1536: 384,
+            1537: 512, 1621: 512, 2048: 512, 2049: 640}
+    for n, band in want.items():
+        assert rise_band_for(n) == band, n
+        assert -(-n // band) <= 4 and (band == 128 or -(-n // (band - 128)) > 4), n
+    for n_s, band in ((41, 128), (621, 256)):
+        assert RECOMMENDED.problem(params, udds.window(0, 10), MeshSpec(n_s=n_s)).rise_band == band
+
+
 def test_banded_rise_bound_is_exact_and_prunes_more(params, udds):
     """Rise bounds per band of SOC nodes (bands of 16, across the kernel's blocks, and of 64,
     whole blocks) give the same policy, J and L of every step as one bound over all nodes and as

@@ -145,6 +145,19 @@ def rise_band_extremes(tab, band: int) -> tuple[np.ndarray, ...]:
             np.minimum.reduceat(tab[:, 1], starts), np.minimum.reduceat(tab[:, 2], starts))
 
 
+def rise_band_for(n_soc: int) -> int:
+    """The rise bound's band for ``n_soc`` SOC nodes: the least multiple of 128 nodes that makes at
+    most four bands (128 up to 512 nodes, 256 up to 1024, 512 at 1621).
+
+    A narrower band bounds each node's rise more tightly, so the level-set kernel evaluates fewer
+    pairs, but every band is one more piece of each input's pass and one more bound per (engine-speed
+    node, input) and step. On WLTC 3b the recommended DDP's kernel took 0.75-0.95x the time with
+    bands of 512 nodes against 128 at 1621 points, though it evaluated 18% more pairs, and 0.90-0.96x
+    with bands of 384 at 1221; two bands or one were slower again (docs/benchmarks.md, speed round 26).
+    """
+    return 128 * max(1, -(-int(n_soc) // 512))
+
+
 def pack_rise_max(aux, tab, band: int | None = None) -> np.ndarray:
     """An upper bound of ``SOC_next - SOC`` over every SOC node where the power is deliverable,
     per (engine-speed node, input) (the stage's ``rise2``, which lets the level-set kernel bound
@@ -203,9 +216,8 @@ class PHEVProblem:
     infeasible_cost = INFEASIBLE_COST
     #: the level-set stages' rise bound: one per band of this many SOC nodes, best a multiple of
     #: the kernel's blocks (32, 64 or 128 nodes); None: one bound over all SOC nodes (set it
-    #: before the first stage). Bands of 128 made the kernel 0.84x on WLTC 3b at 1621 points,
-    #: 1.01-1.04x on UDDS (docs/benchmarks.md, speed round 11).
-    rise_band: int | None = 128
+    #: before the first stage). Each problem starts with :func:`rise_band_for` its SOC mesh.
+    rise_band: int | None
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
                  variant: Variant | str = THESIS):
@@ -232,6 +244,7 @@ class PHEVProblem:
         self.n_steps = cycle.n_samples - 1
         self.dt = cycle.dt
         self.d_soc = float(self.inner_grid.dx)
+        self.rise_band = rise_band_for(len(self.inner_grid))
         #: per (engine-speed node, input): the case (OFF2OFF..ON2ON), the engine torque, and
         #: whether the pair is evaluated at all (A.1: from "off" only inputs 0 and 1); a steered
         #: input's next node is in ``steer_target``
