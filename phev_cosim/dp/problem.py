@@ -216,7 +216,7 @@ class PHEVProblem:
     infeasible_cost = INFEASIBLE_COST
     #: the level-set stages' rise bound: one per band of this many SOC nodes, best a multiple of
     #: the kernel's blocks (32, 64 or 128 nodes); None: one bound over all SOC nodes (set it
-    #: before the first stage). Each problem starts with :func:`rise_band_for` its SOC mesh.
+    #: before the first stage). A new problem takes ``rise_band_for(n_soc)`` of its own mesh.
     rise_band: int | None
 
     def __init__(self, params: Params, cycle: DriveCycle, mesh: MeshSpec = MeshSpec(),
