@@ -48,8 +48,8 @@ def _borrowed(typingctx, arr):
 # about 40% longer; numba's own inlining (inline="always") gained less for 20-40 s of compile, or
 # more for 146 s (docs/benchmarks.md, speed round 17)
 for _fn in (pair._at, pair._div, pair._max, pair.polyval, pair._axis, pair.speed_axis, pair.lookup_at, pair.lookup,
-            pair.electric, pair.booked_engine_speed, pair.fuel_rate, pair.road_step, pair.pair_step_road,
-            pair.pair_step_fuel, pair.pair_step):
+            pair.electric, pair.booked_engine_speed, pair.fuel_rate, pair.road_step, pair.blank_pair,
+            pair.pair_step_road, pair.pair_step_fuel, pair.pair_step):
     register_jitable(error_model="numpy", forceinline=True)(_fn)
 
 #: the pair model's source, the constants it takes from the array model and the rows' deal: the
@@ -143,7 +143,7 @@ def _make_fill(tag: str):
                 for j in range(nj):
                     k = slot[j]
                     if gone[k] or egone[j]:
-                        res = (0.0, 0.0, 0.0, w0s[j], 0.0, False, False, cs[j] == pair.OFF2ON)
+                        res = pair.blank_pair(cs[j], w0s[j])
                     else:
                         res = pair.pair_step_road(par, flags, tab, cs[j], w0s[j], tes[j], wts[j], v[t], a[t], rd,
                                                   ws[j], fs[j], pws[j], pw0s[j], pwts[j], si[k], swi[k], sin1[k])

@@ -295,6 +295,12 @@ def road_step(par, flags, tab, v0, a, cos_g, sin_g):
             K * v0 / par[_RTIRE], float(i2), w2, 1.0 if in2 else 0.0)
 
 
+def blank_pair(case, w0):
+    """A blanking model's result for a pair that is not hard-feasible: no battery power, fuel or
+    trace miss, the engine speed left where it was, infeasible, and the start flag of its case."""
+    return 0.0, 0.0, 0.0, w0, 0.0, False, False, case == OFF2ON
+
+
 def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel, pw, pw0, pwt, i1, wi1, in1):
     """:func:`pair_step_fuel` given the step's shared terms ``rd`` (:func:`road_step`, a tuple or
     an array of its fields), and the engine's maximum-torque polynomial (:func:`polyval`) at the
@@ -393,7 +399,7 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel,
             v_mg1_power = v_mg1_power or P1w < par[_M1_PMIN] or P1w > par[_M1_PMAX]
     blank = flags[_F_BLANK] != 0
     if blank and (v_mg1_torque or v_mg1_power or v_mg1_speed or v_engine_torque or v_engine_speed):
-        return 0.0, 0.0, 0.0, w0, 0.0, False, False, case == OFF2ON
+        return blank_pair(case, w0)
     # electric powers (thesis 2.2, 2.6; formulation §5)
     if i1 < 0:
         i1, wi1, in1 = speed_axis(tab, MG1, omega_s1, rule)
@@ -445,7 +451,7 @@ def pair_step_road(par, flags, tab, case, w0, T_e, w_target, v0, a, rd, w, fuel,
                     or v_engine_speed or v_nonfinite)
     hard = hard and not v_nonfinite and math.isfinite(margin)
     if blank and not hard:
-        return 0.0, 0.0, 0.0, w0, 0.0, False, False, case == OFF2ON
+        return blank_pair(case, w0)
     return ((0.0 if bad else P_batt), (fuel if math.isfinite(fuel) else 0.0) * dt,
             (P_miss if math.isfinite(P_miss) else 0.0) * dt, (w0 if bad else w_next),
             (margin if math.isfinite(margin) else 0.0), feasible, hard, case == OFF2ON)
