@@ -32,3 +32,11 @@ b = rep(b, "            evals += _seed_runs(", "            _seed_runs(")
 b = rep(b, "        for o in range(n_ord):\n", "        got = False\n        for o in range(n_ord):\n            evals += np.int64(1 if got else 0)\n            got = False\n")
 b = rep(b, "        ubase = np.uint64(base)\n", "        evals += np.int64(1 if got else 0)\n        ubase = np.uint64(base)\n")
 out("kC_evalpass.py", b)
+# (added after those) kC_tblcalls.py: the block-table entries built (calls of _block_min); kC_tblnodes.py: the
+# nodes they take
+o0 = "                                t0 = _block_min(J_next, pJ, bj, bl, row + K, lo0, min(bhi, n2 - K) - lo0)\n"
+o1 = "                                t1 = _block_min(J_next, pJ, bj, bl, row + K + 1, lo1, min(bhi, n2 - K - 1) - lo1)\n"
+out("kC_tblcalls.py", rep(rep(b0, o0, o0 + "                                evals += np.int64(1)\n"),
+                          o1, o1 + "                                evals += np.int64(1)\n"))
+out("kC_tblnodes.py", rep(rep(b0, o0, o0 + "                                evals += np.int64(min(bhi, n2 - K) - lo0)\n"),
+                          o1, o1 + "                                evals += np.int64(min(bhi, n2 - K - 1) - lo1)\n"))
