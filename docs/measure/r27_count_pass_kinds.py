@@ -40,3 +40,9 @@ out("kC_tblcalls.py", rep(rep(b0, o0, o0 + "                                eval
                           o1, o1 + "                                evals += np.int64(1)\n"))
 out("kC_tblnodes.py", rep(rep(b0, o0, o0 + "                                evals += np.int64(min(bhi, n2 - K) - lo0)\n"),
                           o1, o1 + "                                evals += np.int64(min(bhi, n2 - K - 1) - lo1)\n"))
+# (added after those) kC_runs.py: the main loop's runs of open nodes (one pack evaluation call each); kC_crspan.py:
+# the nodes of the spans the runs are searched in (the pieces the bounds took, cr_a..cr_b)
+out("kC_runs.py", rep(b0, "                    inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)\n",
+                      "                    inner_level(aux[i1, u], x2vals, tab, a, b, x2n, ok, g)\n                    evals += np.int64(1)\n"))
+out("kC_crspan.py", rep(b0, "                ua0 = cr_a[s]\n                ub0 = cr_b[s]\n",
+                        "                ua0 = cr_a[s]\n                ub0 = cr_b[s]\n                evals += np.int64(ub0 - ua0)\n"))
