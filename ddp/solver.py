@@ -167,6 +167,9 @@ def solve(problem: SeparableProblem, engine: Literal["numba", "numpy"] = "numba"
             feas_bits[k] = np.packbits(c2g < penalty if level is None else level <= 0)
         if bar is not None:
             bar.update(1)
+        # the stage's arrays may be a problem's whole chunk of steps: let it go before the next
+        # stage is made, so that two chunks are never held at once
+        del stage
     if bar is not None:
         bar.close()
     for f in (policy, feas_bits, c2g_all and c2g_all.codes, level_all and level_all.codes):

@@ -139,3 +139,26 @@ def test_phev_problem_meets_the_contract(params, udds):
         check_problem(PHEVProblem(params, udds.window(0, 200), MeshSpec(n_s=41, n_T=5),
                                   THESIS.with_switches(interpolation=interp)),
                       steps=(0, 30, 198))
+
+
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
+def test_solver_lets_each_stage_go_before_it_asks_for_the_next(engine):
+    """A problem may hand out views of a large block of steps; the solver must hold no stage
+    when it asks for the next, or two such blocks are alive at once (the peak of a solve's RSS)."""
+    import weakref
+
+    class Watched(Reservoir):
+        def __init__(self):
+            super().__init__()
+            self.held = []
+
+        def stage(self, k):
+            # gc-free: a stage is freed by its reference count as soon as nothing holds it
+            self.held.append(sum(r() is not None for r in getattr(self, "refs", [])))
+            st = super().stage(k)
+            self.refs = [weakref.ref(st), weakref.ref(st.cost)]
+            return st
+
+    prob = Watched()
+    solve(prob, engine=engine)
+    assert len(prob.held) == prob.n_steps and prob.held == [0] * prob.n_steps

@@ -321,3 +321,53 @@ def test_first_touch_writes_a_byte_in_every_page_wherever_the_array_starts():
             spanned = {(addr + i) // page for i in range(n)}
             assert spanned == {(addr + i) // page for i in range(n) if b[i] == 0}, (n, off)
             assert buf[:off].all() and buf[off + n:].all(), (n, off)
+
+
+def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypatch):
+    """The recommended DDP's stage tables are made a chunk of steps at a time (tens of MB at
+    the default mesh). When the next chunk's tables are made, nothing of the chunk before may be
+    alive, so that a solve holds one chunk, not two; and once a chunk's stage fields are made,
+    the SOC-free tables they came from are gone (a view of one field would keep the whole table
+    of five alive)."""
+    import weakref
+
+    from phev_cosim.dp import problem as P
+    prob = VARIANTS["recommended"].problem(params, udds.window(0, 2 * P.STAGE_CHUNK + 10), MeshSpec(n_s=31))
+    chunk_refs, table_refs, alive, tables_alive = [], [], [], []
+
+    def refs_of(x):
+        for a in (x.values() if isinstance(x, dict) else x if isinstance(x, tuple) else (x,)):
+            if isinstance(a, (dict, tuple)):
+                yield from refs_of(a)
+            elif isinstance(a, np.ndarray):
+                yield weakref.ref(a)
+                if a.base is not None:
+                    yield weakref.ref(a.base)
+
+    unique, fields, stage = P.PHEVProblem._mechanical_unique, P.PHEVProblem._stage_fields, P.PHEVProblem.stage
+
+    def unique_watched(self, ks):
+        alive.append(sum(r() is not None for r in chunk_refs))
+        out = unique(self, ks)
+        new = list(refs_of(out[0]))
+        chunk_refs.extend(new)
+        table_refs[:] = new
+        return out
+
+    def fields_watched(self, m, case, valid):
+        out = fields(self, m, case, valid)
+        chunk_refs.extend(refs_of(out))
+        return out
+
+    def stage_watched(self, k):
+        made = len(alive)
+        out = stage(self, k)
+        if len(alive) > made:
+            tables_alive.append(sum(r() is not None for r in table_refs))
+        return out
+
+    monkeypatch.setattr(P.PHEVProblem, "_mechanical_unique", unique_watched)
+    monkeypatch.setattr(P.PHEVProblem, "_stage_fields", fields_watched)
+    monkeypatch.setattr(P.PHEVProblem, "stage", stage_watched)
+    solve(prob, store_all_c2g=True)
+    assert len(alive) == 3 and len(chunk_refs) > 20 and alive == [0, 0, 0] and tables_alive == [0, 0, 0]
