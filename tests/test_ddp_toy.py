@@ -153,7 +153,7 @@ def test_solver_lets_each_stage_go_before_it_asks_for_the_next(engine):
             self.held = []
 
         def stage(self, k):
-            # gc-free: a stage is freed by its reference count as soon as nothing holds it
+            # a stage is freed by its reference count as soon as nothing holds it (no gc needed)
             self.held.append(sum(r() is not None for r in getattr(self, "refs", [])))
             st = super().stage(k)
             self.refs = [weakref.ref(st), weakref.ref(st.cost)]
@@ -161,4 +161,4 @@ def test_solver_lets_each_stage_go_before_it_asks_for_the_next(engine):
 
     prob = Watched()
     solve(prob, engine=engine)
-    assert len(prob.held) == prob.n_steps and prob.held == [0] * prob.n_steps
+    assert prob.held == [0] * prob.n_steps

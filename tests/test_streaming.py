@@ -323,35 +323,43 @@ def test_first_touch_writes_a_byte_in_every_page_wherever_the_array_starts():
             assert buf[:off].all() and buf[off + n:].all(), (n, off)
 
 
-def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypatch):
-    """The recommended DDP's stage tables are made a chunk of steps at a time (tens of MB at
-    the default mesh). When the next chunk's tables are made, nothing of the chunk before may be
-    alive, so that a solve holds one chunk, not two; and once a chunk's stage fields are made,
-    the SOC-free tables they came from are gone (a view of one field would keep the whole table
-    of five alive)."""
+@pytest.mark.parametrize("variant, switches", [("recommended", {}), ("interp", {"interpolation": "soc+omega"})])
+def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypatch, variant, switches):
+    """A level-set DDP's stage tables are made a chunk of steps at a time (tens of MB at the
+    default mesh). When the next chunk's tables are made, nothing of the chunk before may be
+    alive, so that a solve holds one chunk, not two; and the SOC-free tables a chunk's fields come
+    from are gone before its rise bounds are made and once the chunk is made (a view of one of
+    their fields would keep all five alive). Both interpolations of the level-set DDP."""
     import weakref
 
     from phev_cosim.dp import problem as P
-    prob = VARIANTS["recommended"].problem(params, udds.window(0, 2 * P.STAGE_CHUNK + 10), MeshSpec(n_s=31))
-    chunk_refs, table_refs, alive, tables_alive = [], [], [], []
 
     def refs_of(x):
-        for a in (x.values() if isinstance(x, dict) else x if isinstance(x, tuple) else (x,)):
-            if isinstance(a, (dict, tuple)):
+        """Weak references to every array in ``x`` (nested dicts and tuples) and to its base."""
+        if isinstance(x, dict):
+            x = tuple(x.values())
+        if isinstance(x, tuple):
+            for a in x:
                 yield from refs_of(a)
-            elif isinstance(a, np.ndarray):
-                yield weakref.ref(a)
-                if a.base is not None:
-                    yield weakref.ref(a.base)
+        elif isinstance(x, np.ndarray):
+            yield weakref.ref(x)
+            if x.base is not None:
+                yield weakref.ref(x.base)
 
-    unique, fields, stage = P.PHEVProblem._mechanical_unique, P.PHEVProblem._stage_fields, P.PHEVProblem.stage
+    def n_alive(refs):
+        return sum(r() is not None for r in refs)
+
+    unique, fields, rise, stage = (P.PHEVProblem._mechanical_unique, P.PHEVProblem._stage_fields,
+                                   P.PHEVProblem._rise_max, P.PHEVProblem.stage)
+    prob = VARIANTS[variant].with_switches(**switches).problem(params, udds.window(0, 2 * P.STAGE_CHUNK + 10),
+                                                               MeshSpec(n_s=31))
+    chunk_refs, table_refs, alive, at_rise, tables_alive = [], [], [], [], []
 
     def unique_watched(self, ks):
-        alive.append(sum(r() is not None for r in chunk_refs))
+        alive.append(n_alive(chunk_refs))
         out = unique(self, ks)
-        new = list(refs_of(out[0]))
-        chunk_refs.extend(new)
-        table_refs[:] = new
+        table_refs[:] = refs_of(out[0])
+        chunk_refs.extend(table_refs)
         return out
 
     def fields_watched(self, m, case, valid):
@@ -359,15 +367,23 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
         chunk_refs.extend(refs_of(out))
         return out
 
+    def rise_watched(self, aux):
+        at_rise.append(n_alive(table_refs))
+        return rise(self, aux)
+
     def stage_watched(self, k):
         made = len(alive)
         out = stage(self, k)
         if len(alive) > made:
-            tables_alive.append(sum(r() is not None for r in table_refs))
+            tables_alive.append(n_alive(table_refs))
         return out
 
     monkeypatch.setattr(P.PHEVProblem, "_mechanical_unique", unique_watched)
     monkeypatch.setattr(P.PHEVProblem, "_stage_fields", fields_watched)
+    monkeypatch.setattr(P.PHEVProblem, "_rise_max", rise_watched)
     monkeypatch.setattr(P.PHEVProblem, "stage", stage_watched)
     solve(prob, store_all_c2g=True)
-    assert len(alive) == 3 and len(chunk_refs) > 20 and alive == [0, 0, 0] and tables_alive == [0, 0, 0]
+    # the watch saw a chunk's tables (five fields and three flags, and their bases)
+    assert len(table_refs) >= 8 and at_rise
+    assert alive == [0, 0, 0] and tables_alive == [0, 0, 0]
+    assert at_rise == [0] * len(at_rise)

@@ -577,8 +577,7 @@ class PHEVProblem:
                      np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
                      TRACE_MISS_COST, self.d_soc if self.options.forced_start_soc_drop else 0.0, g.values,
                      bool(g.uniform), float(g.x0), float(g.dx) if g.dx else 1.0, cost, feas, next1, aux)
-        # the margin copied out: a view would keep the whole table of five fields alive
-        return {"cost": cost, "feasible": feas, "level1": m["speed_margin"].copy() if lvl else None,
+        return {"cost": cost, "feasible": feas, "level1": m["speed_margin"] if lvl else None,
                 "next1_w": (next1, None), "aux": aux}
 
     def stage(self, k: int) -> Stage:
@@ -586,12 +585,18 @@ class PHEVProblem:
         # part depends on the cycle only, not on the recursion), then serves them one by one.
         c0 = (k // STAGE_CHUNK) * STAGE_CHUNK
         if self._chunk is None or self._chunk[0] != c0:
-            self._chunk = None          # the chunk before is let go before this one is made
+            # a chunk is tens of MB: the one before is let go first, so that a solve's peak
+            # holds one chunk, not two
+            self._chunk = None
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
             # the stage fields of the distinct steps only; a step reads its row among them (steps
             # alike share those arrays, which the solver only reads)
             tables, inv = self._mechanical_unique(ks)
             fields = self._stage_fields(tables, self.input_case, self.input_valid)
+            # the level field copied out of the tables (as a view of one of their fields it would
+            # keep them all alive), and the tables let go before the rise bound's arrays are made
+            if fields["level1"] is not None:
+                fields["level1"] = fields["level1"].copy()
             del tables
             # the rise bound of the chunk's distinct steps at once where that is small (one call,
             # not one per step); else per step: per band of SOC nodes, a chunk's can be hundreds of MB
