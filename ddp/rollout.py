@@ -46,6 +46,7 @@ def rollout(problem: SeparableProblem, sol: Solution, x2_0: float, x1_0: float |
     stage_row = getattr(problem, "stage_row", None)
     for k in range(N):
         a, b = i1[k], i2[k]
+        st = None       # as in the solver: no stage held while the next is made (a chunk of steps)
         st, r = (stage_row(k, int(a)), 0) if stage_row is not None else (problem.stage(k), a)
         uk = int(sol.policy[k, a * n2 + b])
         u[k] = uk

@@ -143,8 +143,9 @@ def test_phev_problem_meets_the_contract(params, udds):
 
 @pytest.mark.parametrize("engine", ["numpy", "numba"])
 def test_solver_lets_each_stage_go_before_it_asks_for_the_next(engine):
-    """A problem may hand out views of a large block of steps; the solver must hold no stage
-    when it asks for the next, or two such blocks are alive at once (the peak of a solve's RSS)."""
+    """A problem may hand out views of a large block of steps; the solver (and a rollout) must
+    hold no stage when it asks for the next, or two such blocks are alive at once (the peak of a
+    solve's RSS)."""
     import weakref
 
     class Watched(Reservoir):
@@ -160,5 +161,8 @@ def test_solver_lets_each_stage_go_before_it_asks_for_the_next(engine):
             return st
 
     prob = Watched()
-    solve(prob, engine=engine)
+    sol = solve(prob, engine=engine)
+    assert prob.held == [0] * prob.n_steps
+    prob.held, prob.refs = [], []
+    rollout(prob, sol, 0.5)                     # the forward pass likewise
     assert prob.held == [0] * prob.n_steps
