@@ -326,16 +326,19 @@ def test_first_touch_writes_a_byte_in_every_page_wherever_the_array_starts():
 @pytest.mark.parametrize("variant, switches", [("recommended", {}), ("interp", {"interpolation": "soc+omega"})])
 def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypatch, variant, switches):
     """A level-set DDP's stage tables are made a chunk of steps at a time (tens of MB at the
-    default mesh). When the next chunk's tables are made, nothing of the chunk before may be
-    alive, so that a solve holds one chunk, not two; and the SOC-free tables a chunk's fields come
-    from are gone before its rise bounds are made and once the chunk is made (a view of one of
-    their fields would keep all five alive). Both interpolations of the level-set DDP."""
+    default mesh). When the next chunk's tables are made, no array of the chunk before may be
+    alive, so that a solve holds one chunk, not two; the SOC-free tables' arrays a chunk's fields
+    come from are gone before its rise bounds are made and once the chunk is made (a view of one
+    of their fields would keep their memory). Every chunk is written into the same memory as the
+    first, and after the solve the tables' memory is given back. Both interpolations of the
+    level-set DDP."""
     import weakref
 
+    from phev_cosim.dp import chunk_buffers
     from phev_cosim.dp import problem as P
 
     def refs_of(x):
-        """Weak references to every array in ``x`` (nested dicts and tuples) and to its base."""
+        """Weak references to every array in ``x`` (nested dicts and tuples), not their bases."""
         if isinstance(x, dict):
             x = tuple(x.values())
         if isinstance(x, tuple):
@@ -343,20 +346,20 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
                 yield from refs_of(a)
         elif isinstance(x, np.ndarray):
             yield weakref.ref(x)
-            if x.base is not None:
-                yield weakref.ref(x.base)
 
     def n_alive(refs):
         return sum(r() is not None for r in refs)
 
     unique, fields, rise, stage = (P.PHEVProblem._mechanical_unique, P.PHEVProblem._stage_fields,
                                    P.PHEVProblem._rise_max, P.PHEVProblem.stage)
+    take = chunk_buffers.ChunkBuffers.take
     prob = VARIANTS[variant].with_switches(**switches).problem(params, udds.window(0, 2 * P.STAGE_CHUNK + 10),
                                                                MeshSpec(n_s=31))
-    chunk_refs, table_refs, alive, at_rise, tables_alive = [], [], [], [], []
+    chunk_refs, table_refs, alive, at_rise, tables_alive, memory, bases = [], [], [], [], [], [], {}
 
     def unique_watched(self, ks):
         alive.append(n_alive(chunk_refs))
+        memory.append({})
         out = unique(self, ks)
         table_refs[:] = refs_of(out[0])
         chunk_refs.extend(table_refs)
@@ -367,9 +370,9 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
         chunk_refs.extend(refs_of(out))
         return out
 
-    def rise_watched(self, aux):
+    def rise_watched(self, aux, buffers=None):
         at_rise.append(n_alive(table_refs))
-        return rise(self, aux)
+        return rise(self, aux, buffers)
 
     def stage_watched(self, k):
         made = len(alive)
@@ -378,12 +381,24 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
             tables_alive.append(n_alive(table_refs))
         return out
 
+    def take_watched(self, name, shape, dtype, steps_axis=0):
+        out = take(self, name, shape, dtype, steps_axis)
+        memory[-1][name] = out.base.ctypes.data
+        bases[name] = weakref.ref(out.base)
+        return out
+
     monkeypatch.setattr(P.PHEVProblem, "_mechanical_unique", unique_watched)
     monkeypatch.setattr(P.PHEVProblem, "_stage_fields", fields_watched)
     monkeypatch.setattr(P.PHEVProblem, "_rise_max", rise_watched)
     monkeypatch.setattr(P.PHEVProblem, "stage", stage_watched)
+    monkeypatch.setattr(chunk_buffers.ChunkBuffers, "take", take_watched)
     solve(prob, store_all_c2g=True)
-    # the watch saw a chunk's tables (five fields and three flags, and their bases)
+    # the watch saw a chunk's tables (five fields and three flags)
     assert len(table_refs) >= 8 and at_rise
     assert alive == [0, 0, 0] and tables_alive == [0, 0, 0]
     assert at_rise == [0] * len(at_rise)
+    # three chunks (the last one first, shorter), each in the first one's memory
+    assert len(memory) == 3 and {"tables_f", "tables_b"} <= set(memory[0])
+    assert memory[1] == memory[0] and memory[2] == memory[0]
+    # after the solve the tables' memory is gone; the last chunk's own arrays stay with the problem
+    assert bases["tables_f"]() is None and bases["tables_b"]() is None

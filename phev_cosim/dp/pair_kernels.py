@@ -174,17 +174,22 @@ _fill, pair_one = _make_driver(_SOURCE_TAG)
 
 
 def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque,
-                 w_target) -> dict[str, np.ndarray]:
+                 w_target, buffers=None) -> dict[str, np.ndarray]:
     """The stage fields of :meth:`PHEVProblem.mechanical_blocks` (shape ``(T, rows, n_inputs)``)
     for speeds ``v``, accelerations ``a`` and the cosine and sine of the road's angle (each of
     shape ``(T,)``), running engine speeds ``w_on`` (``(R,)``), the input torques ``torque``
-    (``(n_inputs,)``) and a steered input's next engine speed ``w_target`` (``(R, n_inputs - 1)``)."""
+    (``(n_inputs,)``) and a steered input's next engine speed ``w_target`` (``(R, n_inputs - 1)``);
+    written into ``buffers`` (a :class:`~phev_cosim.dp.chunk_buffers.ChunkBuffers`) where given."""
     n_t, rows, nu = len(v), int(with_off) + len(w_on), len(torque)
     # the fill writes every slot but the "off" row's inputs past its two (stay off, start), which
     # hold zeros: only those are zeroed, not the whole output, which a chunk's heap memory would
     # need zeroed by a memset (32 MB for the recommended DDP's 64 steps)
-    out_f = np.empty((len(_FLOAT_FIELDS), n_t, rows, nu))
-    out_b = np.empty((len(_BOOL_FIELDS), n_t, rows, nu), dtype=np.bool_)
+    shape_f, shape_b = (len(_FLOAT_FIELDS), n_t, rows, nu), (len(_BOOL_FIELDS), n_t, rows, nu)
+    if buffers is None:
+        out_f, out_b = np.empty(shape_f), np.empty(shape_b, dtype=np.bool_)
+    else:
+        out_f, out_b = (buffers.take("tables_f", shape_f, np.float64, steps_axis=1),
+                        buffers.take("tables_b", shape_b, np.bool_, steps_axis=1))
     if with_off:
         out_f[:, :, 0, 2:] = 0.0
         out_b[:, :, 0, 2:] = False

@@ -24,6 +24,7 @@ from ..model.pair import pair_model
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
 from ..sources import solution_source_hash
+from .chunk_buffers import ChunkBuffers
 from .variants import THESIS, Variant
 from .variants import variant as as_variant
 
@@ -257,6 +258,7 @@ class PHEVProblem:
         # rad per step, or None on a flat road (formulation §3): a grade of 0 is the flat road
         self._grade = cycle.grade if cycle.grade is not None and np.any(cycle.grade) else None
         self._chunk = None
+        self._buffers = ChunkBuffers(min(STAGE_CHUNK, self.n_steps))     # the stage chunks' memory, reused
         self._rows: OrderedDict = OrderedDict()     # mechanical_row's recent rows
 
     @property
@@ -374,7 +376,7 @@ class PHEVProblem:
                      "start")
 
     def mechanical_blocks(self, v, a, w_on, with_off: bool, signals: tuple[str, ...] = (),
-                          grade=0.0) -> dict[str, np.ndarray]:
+                          grade=0.0, buffers: ChunkBuffers | None = None) -> dict[str, np.ndarray]:
         """The SOC-free step for speeds ``v``, accelerations ``a`` and road angles ``grade``
         (each of shape ``(T, 1, 1)``, the grade also a scalar) at the
         "off" row (``with_off``) and at running engine speeds ``w_on`` (shape ``(R, 1)``, or None),
@@ -392,14 +394,14 @@ class PHEVProblem:
             w_next = self.steer_target(i_w, np.arange(1, nu)[None, :])
         compiled = None if signals else self._compiled_model
         if compiled is not None:
-            out = self._compiled_blocks(compiled, v, a, w_on, with_off, w_next, grade)
+            out = self._compiled_blocks(compiled, v, a, w_on, with_off, w_next, grade, buffers)
         else:
             out = self._numpy_blocks(v, a, w_on, with_off, w_next, signals, grade)
         if self.speed_steps:
             # a steered step lands exactly on its engine-speed node: the next-speed limits are
             # met or not, with no boundary between nodes for a level to resolve (and a limit
             # node met with margin exactly 0 would blend into its neighbours' levels)
-            out["hard_feasible"] = out["feasible"].copy()
+            np.copyto(out["hard_feasible"], out["feasible"])
             out["speed_margin"][:] = -1.0
         return out
 
@@ -413,7 +415,7 @@ class PHEVProblem:
             return None
         return pair_model(self.params, self.options, self.dt, blank_infeasible=self.level_set)
 
-    def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade) -> dict[str, np.ndarray]:
+    def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade, buffers=None) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy
         model, in :meth:`_numpy_blocks`)."""
         from .pair_kernels import stage_tables
@@ -424,7 +426,7 @@ class PHEVProblem:
         w = np.zeros(0) if w_on is None else np.asarray(w_on, dtype=float).reshape(-1)
         wt = np.zeros((len(w), self.n_inputs - 1)) if w_next is None else w_next
         return stage_tables(model, np.reshape(v, -1), np.reshape(a, -1), np.cos(th), np.sin(th), w, with_off,
-                            self.input_torque[1], wt)
+                            self.input_torque[1], wt, buffers)
 
     def _numpy_blocks(self, v, a, w_on, with_off, w_next, signals, grade) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables (and any ``signals``) from the array model, block by block."""
@@ -472,7 +474,7 @@ class PHEVProblem:
         va, inv = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
         g = 0.0 if self._grade is None else va[:, 2, None, None]
         out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
-                                     grade=g)
+                                     grade=g, buffers=self._buffers)
         return out, inv.ravel()
 
     def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
@@ -554,7 +556,7 @@ class PHEVProblem:
         engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
         lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
         if self._compiled_model is not None and self.interpolation != "soc+omega" and m["P_batt"].ndim == 3:
-            return self._compiled_fields(m, valid, lvl)
+            return self._compiled_fields(m, valid, lvl, self._buffers)
         drop = self.forced_drop(m["start"])
         aux = np.stack([m["P_batt"], drop], axis=-1)
         return {
@@ -565,14 +567,15 @@ class PHEVProblem:
             "aux": aux,
         }
 
-    def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool) -> dict:
+    def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool,
+                         buffers: ChunkBuffers) -> dict:
         """:meth:`_stage_fields` of a stage chunk (``(steps, rows, n_inputs)``) by its compiled
         twin, one pass instead of NumPy's several (the same numbers, ``tests/test_pair.py``)."""
         from .stage_kernels import stage_fields
         P = m["P_batt"]
         g = self.outer_grid
-        cost, next1 = np.empty(P.shape), np.empty(P.shape, np.int64)
-        feas, aux = np.empty(P.shape, bool), np.empty(P.shape + (2,))
+        cost, next1 = buffers.take("cost", P.shape, np.float64), buffers.take("next1", P.shape, np.int64)
+        feas, aux = buffers.take("feasible", P.shape, np.bool_), buffers.take("aux", P.shape + (2,), np.float64)
         stage_fields(m["fuel_g"], m["miss_J"], P, m["start"], m["hard_feasible"] if lvl else m["feasible"],
                      np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
                      TRACE_MISS_COST, self.d_soc if self.options.forced_start_soc_drop else 0.0, g.values,
@@ -586,7 +589,7 @@ class PHEVProblem:
         c0 = (k // STAGE_CHUNK) * STAGE_CHUNK
         if self._chunk is None or self._chunk[0] != c0:
             # a chunk is tens of MB: the one before is let go first, so that a solve's peak
-            # holds one chunk, not two
+            # holds one chunk, not two, and its memory is written again (self._buffers)
             self._chunk = None
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
             # the stage fields of the distinct steps only; a step reads its row among them (steps
@@ -594,15 +597,21 @@ class PHEVProblem:
             tables, inv = self._mechanical_unique(ks)
             fields = self._stage_fields(tables, self.input_case, self.input_valid)
             # the level field copied out of the tables (as a view of one of their fields it would
-            # keep them all alive), and the tables let go before the rise bound's arrays are made
+            # keep the tables' memory from the next chunk), and the tables' views let go
             if fields["level1"] is not None:
-                fields["level1"] = fields["level1"].copy()
+                lv = self._buffers.take("level1", fields["level1"].shape, np.float64)
+                np.copyto(lv, fields["level1"])
+                fields["level1"] = lv
             del tables
+            if c0 == 0:
+                # a backward solve's last chunk: nothing asks for the next, so the tables' memory
+                # would stay with the problem (during a validation's replays, say) for nothing
+                self._buffers.drop("tables_f", "tables_b")
             # the rise bound of the chunk's distinct steps at once where that is small (one call,
             # not one per step); else per step: per band of SOC nodes, a chunk's can be hundreds of MB
             n_b = len(self._rise_extremes[0]) if self.level_set else 0
             whole = self.level_set and fields["aux"][..., 0].size * n_b * 8 <= RISE_CHUNK_BYTES
-            self._chunk = (c0, fields, inv, self._rise_max(fields["aux"]) if whole else None)
+            self._chunk = (c0, fields, inv, self._rise_max(fields["aux"], self._buffers) if whole else None)
         c, rise = self._chunk[1], self._chunk[3]
         i = int(self._chunk[2][k - c0])
         nxt, w = c["next1_w"]
@@ -632,7 +641,7 @@ class PHEVProblem:
     def inner_tables(self) -> np.ndarray:
         return pack_tables(self.params, self.inner_grid, self.dt)
 
-    def _rise_max(self, aux: np.ndarray) -> np.ndarray:
+    def _rise_max(self, aux: np.ndarray, buffers: ChunkBuffers | None = None) -> np.ndarray:
         """:func:`pack_rise_max` of one step (per band of :attr:`rise_band` SOC nodes, if set),
         by its compiled twin where numba imports."""
         tab = self._pack_tab
@@ -642,7 +651,9 @@ class PHEVProblem:
         P = np.ascontiguousarray(aux[..., 0]).reshape(-1)
         drop = np.ascontiguousarray(aux[..., 1]).reshape(-1)
         ext = self._rise_extremes
-        out = np.empty((P.shape[0], ext[0].shape[0]))
+        n_b = ext[0].shape[0]
+        out = np.empty((P.shape[0], n_b)) if buffers is None else \
+            buffers.take("rise", aux.shape[:-1] + (n_b,), np.float64).reshape(-1, n_b)
         rise_max(P, drop, *ext, float(tab[0, 3]), out)
         return out.reshape(aux.shape[:-1]) if self.rise_band is None else out.reshape(aux.shape[:-1] + (-1,))
 

@@ -1,0 +1,60 @@
+"""Memory that a problem's stage chunks reuse from one chunk to the next (formulation §7,
+"Storage").
+
+A chunk's tables and fields are tens of MB, made every 64 steps. Allocated anew each time, much
+of that memory came fresh from the operating system, and a solve spent a share of its stage time
+in page faults (docs/benchmarks.md, speed round 30). :class:`ChunkBuffers` hands out the same
+flat arrays again instead, as contiguous views of the size asked for.
+
+A buffer is handed out again only while nothing else holds a view of it (CPython's reference
+count: a view keeps its base array alive), so a stage that a caller keeps from an earlier chunk is
+never overwritten; a new buffer is made instead, and the kept one stays the caller's.
+"""
+from __future__ import annotations
+
+import sys
+from math import prod
+
+import numpy as np
+
+#: references to a pooled buffer inside :meth:`ChunkBuffers.take` when no view of it is alive:
+#: the pool's dictionary, the local name and ``sys.getrefcount``'s own argument
+_OWN_REFS = 3
+
+
+class ChunkBuffers:
+    """Named flat arrays, each handed out as a C-contiguous view of the shape asked for.
+
+    Parameters
+    ----------
+    steps : the most time steps a chunk holds: a buffer is made large enough for that many
+        along the axis ``take`` names, so that a chunk with more distinct steps than the one
+        before does not need a new one
+    """
+
+    def __init__(self, steps: int) -> None:
+        self.steps = int(steps)
+        self._bufs: dict[str, np.ndarray] = {}
+
+    def take(self, name: str, shape: tuple[int, ...], dtype, steps_axis: int = 0) -> np.ndarray:
+        """An uninitialised C-contiguous array of ``shape`` and ``dtype`` (``shape[steps_axis]``
+        time steps): a view of buffer ``name``, or of a new one where that is too small, of
+        another dtype or still in use."""
+        dtype = np.dtype(dtype)
+        n = prod(shape)
+        b = self._bufs.get(name)
+        if b is None or b.dtype != dtype or b.size < n or sys.getrefcount(b) > _OWN_REFS:
+            cap = n if shape[steps_axis] == 0 else n // shape[steps_axis] * max(self.steps, shape[steps_axis])
+            b = np.empty(cap, dtype)
+            self._bufs[name] = b
+        return b[:n].reshape(shape)
+
+    def drop(self, *names: str) -> None:
+        """Let buffers go (one still viewed stays alive with its views)."""
+        for name in names:
+            self._bufs.pop(name, None)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held."""
+        return sum(b.nbytes for b in self._bufs.values())

@@ -1,0 +1,46 @@
+"""The stage chunks' reused memory: the same memory only where no one still holds a view of it."""
+import numpy as np
+import pytest
+
+from phev_cosim.dp.chunk_buffers import ChunkBuffers
+from phev_cosim.dp.problem import STAGE_CHUNK, MeshSpec
+from phev_cosim.dp.variants import VARIANTS
+
+
+def test_a_buffer_is_handed_out_again_only_once_its_views_are_gone():
+    pool = ChunkBuffers(steps=4)
+    a = pool.take("x", (2, 3), np.float64)
+    assert a.shape == (2, 3) and a.flags.c_contiguous
+    assert a.base.size == 4 * 3                  # room for 4 steps along axis 0
+    held = a.base.ctypes.data
+    b = pool.take("x", (3, 3), np.float64)       # a is alive: new memory, a untouched
+    a[:] = 1.0
+    b[:] = 2.0
+    assert b.base.ctypes.data != held and (a == 1.0).all()
+    addr = b.base.ctypes.data
+    del a, b
+    c = pool.take("x", (4, 3), np.float64)       # nothing alive: the same memory, all 4 steps
+    assert c.base.ctypes.data == addr
+    del c
+    d = pool.take("x", (1, 3, 2), np.float64, steps_axis=1)   # 3 steps of 2 numbers: fits
+    assert d.base.ctypes.data == addr and d.shape == (1, 3, 2)
+    del d
+    assert pool.take("x", (4, 3), np.int64).dtype == np.int64     # another dtype: new memory
+    e = pool.take("y", (5, 2), np.bool_)         # more steps than asked for at the start
+    assert e.shape == (5, 2) and e.base.size == 10
+    pool.drop("x", "y")
+    assert pool.nbytes == 0
+
+
+@pytest.mark.parametrize("variant", ["recommended", "interp"])
+def test_a_stage_a_caller_keeps_is_never_overwritten_by_a_later_chunk(params, udds, variant):
+    """Stages kept from three chunks, asked for in a solve's order, each equal to the same step's
+    stage from a problem of its own (one chunk made, nothing reused)."""
+    cyc = udds.window(0, 2 * STAGE_CHUNK + 20)
+    prob = VARIANTS[variant].problem(params, cyc, MeshSpec(n_s=31))
+    steps = [cyc.n_samples - 2, 2 * STAGE_CHUNK + 3, STAGE_CHUNK + 40, STAGE_CHUNK + 1, 30, 0]
+    kept = [prob.stage(k) for k in steps]
+    for k, st in zip(steps, kept):
+        ref = VARIANTS[variant].problem(params, cyc, MeshSpec(n_s=31)).stage(k)
+        for name in ("cost", "feasible", "next1", "aux", "level1", "rise2"):
+            assert np.array_equal(getattr(st, name), getattr(ref, name)), (k, name)
