@@ -44,3 +44,16 @@ def test_a_stage_a_caller_keeps_is_never_overwritten_by_a_later_chunk(params, ud
         ref = VARIANTS[variant].problem(params, cyc, MeshSpec(n_s=31)).stage(k)
         for name in ("cost", "feasible", "next1", "aux", "level1", "rise2"):
             assert np.array_equal(getattr(st, name), getattr(ref, name)), (k, name)
+
+
+def test_a_problems_chunk_memory_is_made_for_its_most_distinct_steps(params, udds):
+    """Made for the most distinct (speed, acceleration) steps of any chunk, counted here by a set
+    of pairs: a standstill's chunk needs memory for one step, not 64."""
+    for lo, hi in ((0, 18), (0, 2 * STAGE_CHUNK + 20), (300, 300 + STAGE_CHUNK + 5)):
+        cyc = udds.window(lo, hi)
+        prob = VARIANTS["recommended"].problem(params, cyc, MeshSpec(n_s=31))
+        steps = range(cyc.n_samples - 1)
+        most = max(len({(cyc.speed[k], cyc.accel[k]) for k in steps[c:c + STAGE_CHUNK]})
+                   for c in range(0, len(steps), STAGE_CHUNK))
+        assert prob._buffers.steps == most, (lo, hi)
+    assert VARIANTS["recommended"].problem(params, udds.window(0, 18), MeshSpec(n_s=31))._buffers.steps == 1

@@ -258,7 +258,6 @@ class PHEVProblem:
         # rad per step, or None on a flat road (formulation §3): a grade of 0 is the flat road
         self._grade = cycle.grade if cycle.grade is not None and np.any(cycle.grade) else None
         self._chunk = None
-        self._buffers = ChunkBuffers(min(STAGE_CHUNK, self.n_steps))     # the stage chunks' memory, reused
         self._rows: OrderedDict = OrderedDict()     # mechanical_row's recent rows
 
     @property
@@ -470,12 +469,25 @@ class PHEVProblem:
         whole engine-speed mesh, shape ``(n_distinct, n_w, n_inputs)``) and, per step of ``ks``,
         its row among them."""
         # a cycle repeats (speed, acceleration[, grade]) triples (standstill above all): evaluate each once
-        cols = [self.cycle.speed[ks], self._accel[ks]] + ([] if self._grade is None else [self._grade[ks]])
-        va, inv = np.unique(np.stack(cols, axis=1), axis=0, return_inverse=True)
+        va, inv = np.unique(self._step_triples(ks), axis=0, return_inverse=True)
         g = 0.0 if self._grade is None else va[:, 2, None, None]
         out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
                                      grade=g, buffers=self._buffers)
         return out, inv.ravel()
+
+    def _step_triples(self, ks: np.ndarray) -> np.ndarray:
+        """Per step of ``ks``, what its SOC-free model depends on: speed, acceleration and, on a
+        graded road, the grade (one row each)."""
+        cols = [self.cycle.speed[ks], self._accel[ks]] + ([] if self._grade is None else [self._grade[ks]])
+        return np.stack(cols, axis=1)
+
+    @cached_property
+    def _buffers(self) -> ChunkBuffers:
+        """The stage chunks' memory, reused from chunk to chunk, made for the most distinct steps
+        of any chunk of the cycle (not more)."""
+        most = max(len(np.unique(self._step_triples(np.arange(c, min(c + STAGE_CHUNK, self.n_steps))), axis=0))
+                   for c in range(0, self.n_steps, STAGE_CHUNK))
+        return ChunkBuffers(most)
 
     def _mechanical_tables(self, ks: np.ndarray) -> dict[str, np.ndarray]:
         """The SOC-free tables of steps ``ks``, shape ``(len(ks), n_w, n_inputs)``."""
