@@ -28,7 +28,7 @@ def test_a_buffer_is_handed_out_again_only_once_its_views_are_gone():
     assert pool.take("x", (4, 3), np.int64).dtype == np.int64     # another dtype: new memory
     e = pool.take("y", (5, 2), np.bool_)         # more steps than asked for at the start
     assert e.shape == (5, 2) and e.base.size == 10
-    pool.drop("x", "y")
+    pool.clear()
     assert pool.nbytes == 0
 
 

@@ -357,16 +357,16 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
                                                                MeshSpec(n_s=31))
     chunk_refs, table_refs, alive, at_rise, tables_alive, memory, bases = [], [], [], [], [], [], {}
 
-    def unique_watched(self, ks):
+    def unique_watched(self, ks, buffers=None):
         alive.append(n_alive(chunk_refs))
         memory.append({})
-        out = unique(self, ks)
+        out = unique(self, ks, buffers)
         table_refs[:] = refs_of(out[0])
         chunk_refs.extend(table_refs)
         return out
 
-    def fields_watched(self, m, case, valid):
-        out = fields(self, m, case, valid)
+    def fields_watched(self, m, case, valid, buffers=None):
+        out = fields(self, m, case, valid, buffers)
         chunk_refs.extend(refs_of(out))
         return out
 
@@ -397,8 +397,9 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
     assert len(table_refs) >= 8 and at_rise
     assert alive == [0, 0, 0] and tables_alive == [0, 0, 0]
     assert at_rise == [0] * len(at_rise)
-    # three chunks (the last one first, shorter), each in the first one's memory
+    # three chunks (the last one first, shorter): the second in the first one's memory, the
+    # third (step 0's, a backward solve's last) in memory of its own size
     assert len(memory) == 3 and {"tables_f", "tables_b"} <= set(memory[0])
-    assert memory[1] == memory[0] and memory[2] == memory[0]
-    # after the solve the tables' memory is gone; the last chunk's own arrays stay with the problem
-    assert bases["tables_f"]() is None and bases["tables_b"]() is None
+    assert memory[1] == memory[0] and memory[2] == {}
+    # after the solve the reused memory is gone (the last chunk's own arrays stay with the problem)
+    assert bases and all(b() is None for b in bases.values())

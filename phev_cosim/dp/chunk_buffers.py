@@ -49,12 +49,16 @@ class ChunkBuffers:
             self._bufs[name] = b
         return b[:n].reshape(shape)
 
-    def drop(self, *names: str) -> None:
-        """Let buffers go (one still viewed stays alive with its views)."""
-        for name in names:
-            self._bufs.pop(name, None)
+    def clear(self) -> None:
+        """Let every buffer go (one still viewed stays alive with its views)."""
+        self._bufs.clear()
 
     @property
     def nbytes(self) -> int:
         """Bytes held."""
         return sum(b.nbytes for b in self._bufs.values())
+
+
+def empty(buffers: ChunkBuffers | None, name: str, shape: tuple[int, ...], dtype, steps_axis: int = 0) -> np.ndarray:
+    """:meth:`ChunkBuffers.take` of ``buffers``, or a new array where there are none."""
+    return np.empty(shape, dtype) if buffers is None else buffers.take(name, shape, dtype, steps_axis)

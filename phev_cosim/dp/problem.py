@@ -24,7 +24,7 @@ from ..model.pair import pair_model
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
 from ..sources import solution_source_hash
-from .chunk_buffers import ChunkBuffers
+from .chunk_buffers import ChunkBuffers, empty
 from .variants import THESIS, Variant
 from .variants import variant as as_variant
 
@@ -464,7 +464,8 @@ class PHEVProblem:
         out["omega_ce_next"][:] = np.where(off, w0[None, :, None], out["omega_ce_next"])
         out["feasible"][off] = False
 
-    def _mechanical_unique(self, ks: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    def _mechanical_unique(self, ks: np.ndarray, buffers: ChunkBuffers | None = None
+                           ) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """The SOC-free tables of the distinct steps among ``ks`` (:meth:`mechanical_blocks` on the
         whole engine-speed mesh, shape ``(n_distinct, n_w, n_inputs)``) and, per step of ``ks``,
         its row among them."""
@@ -472,7 +473,7 @@ class PHEVProblem:
         va, inv = np.unique(self._step_triples(ks), axis=0, return_inverse=True)
         g = 0.0 if self._grade is None else va[:, 2, None, None]
         out = self.mechanical_blocks(va[:, 0, None, None], va[:, 1, None, None], self.outer_grid.values[1:, None], True,
-                                     grade=g, buffers=self._buffers)
+                                     grade=g, buffers=buffers)
         return out, inv.ravel()
 
     def _step_triples(self, ks: np.ndarray) -> np.ndarray:
@@ -563,12 +564,13 @@ class PHEVProblem:
         """The SOC drop a start books where the forced start drop is on (one mesh step), else 0."""
         return np.where(start & self.options.forced_start_soc_drop, self.d_soc, 0.0)
 
-    def _stage_fields(self, m: dict[str, np.ndarray], case: np.ndarray, valid: np.ndarray) -> dict:
+    def _stage_fields(self, m: dict[str, np.ndarray], case: np.ndarray, valid: np.ndarray,
+                      buffers: ChunkBuffers | None = None) -> dict:
         """A stage's fields from the SOC-free tables ``m`` (any leading shape ending in the
         engine-speed rows and inputs), their input cases ``case`` and validity ``valid``."""
         lvl = self.level_set    # level set: the next-speed limits are continuous (ddp.interp)
         if self._compiled_model is not None and self.interpolation != "soc+omega" and m["P_batt"].ndim == 3:
-            return self._compiled_fields(m, valid, lvl, self._buffers)
+            return self._compiled_fields(m, valid, lvl, buffers)
         drop = self.forced_drop(m["start"])
         aux = np.stack([m["P_batt"], drop], axis=-1)
         return {
@@ -580,14 +582,14 @@ class PHEVProblem:
         }
 
     def _compiled_fields(self, m: dict[str, np.ndarray], valid: np.ndarray, lvl: bool,
-                         buffers: ChunkBuffers) -> dict:
+                         buffers: ChunkBuffers | None = None) -> dict:
         """:meth:`_stage_fields` of a stage chunk (``(steps, rows, n_inputs)``) by its compiled
         twin, one pass instead of NumPy's several (the same numbers, ``tests/test_pair.py``)."""
         from .stage_kernels import stage_fields
         P = m["P_batt"]
         g = self.outer_grid
-        cost, next1 = buffers.take("cost", P.shape, np.float64), buffers.take("next1", P.shape, np.int64)
-        feas, aux = buffers.take("feasible", P.shape, np.bool_), buffers.take("aux", P.shape + (2,), np.float64)
+        cost, next1 = empty(buffers, "cost", P.shape, np.float64), empty(buffers, "next1", P.shape, np.int64)
+        feas, aux = empty(buffers, "feasible", P.shape, np.bool_), empty(buffers, "aux", P.shape + (2,), np.float64)
         stage_fields(m["fuel_g"], m["miss_J"], P, m["start"], m["hard_feasible"] if lvl else m["feasible"],
                      np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
                      TRACE_MISS_COST, self.d_soc if self.options.forced_start_soc_drop else 0.0, g.values,
@@ -603,27 +605,30 @@ class PHEVProblem:
             # a chunk is tens of MB: the one before is let go first, so that a solve's peak
             # holds one chunk, not two, and its memory is written again (self._buffers)
             self._chunk = None
+            buffers = self._buffers
+            if c0 == 0:
+                # a backward solve's last chunk: made in memory of its own size, and the reused
+                # memory given back, so that what stays with the problem after a solve (this
+                # chunk, which a prediction may read) is no more than the chunk itself
+                buffers.clear()
+                buffers = None
             ks = np.arange(c0, min(c0 + STAGE_CHUNK, self.n_steps))
             # the stage fields of the distinct steps only; a step reads its row among them (steps
             # alike share those arrays, which the solver only reads)
-            tables, inv = self._mechanical_unique(ks)
-            fields = self._stage_fields(tables, self.input_case, self.input_valid)
+            tables, inv = self._mechanical_unique(ks, buffers)
+            fields = self._stage_fields(tables, self.input_case, self.input_valid, buffers)
             # the level field copied out of the tables (as a view of one of their fields it would
             # keep the tables' memory from the next chunk), and the tables' views let go
             if fields["level1"] is not None:
-                lv = self._buffers.take("level1", fields["level1"].shape, np.float64)
+                lv = empty(buffers, "level1", fields["level1"].shape, np.float64)
                 np.copyto(lv, fields["level1"])
                 fields["level1"] = lv
             del tables
-            if c0 == 0:
-                # a backward solve's last chunk: nothing asks for the next, so the tables' memory
-                # would stay with the problem (during a validation's replays, say) for nothing
-                self._buffers.drop("tables_f", "tables_b")
             # the rise bound of the chunk's distinct steps at once where that is small (one call,
             # not one per step); else per step: per band of SOC nodes, a chunk's can be hundreds of MB
             n_b = len(self._rise_extremes[0]) if self.level_set else 0
             whole = self.level_set and fields["aux"][..., 0].size * n_b * 8 <= RISE_CHUNK_BYTES
-            self._chunk = (c0, fields, inv, self._rise_max(fields["aux"], self._buffers) if whole else None)
+            self._chunk = (c0, fields, inv, self._rise_max(fields["aux"], buffers) if whole else None)
         c, rise = self._chunk[1], self._chunk[3]
         i = int(self._chunk[2][k - c0])
         nxt, w = c["next1_w"]
@@ -664,8 +669,7 @@ class PHEVProblem:
         drop = np.ascontiguousarray(aux[..., 1]).reshape(-1)
         ext = self._rise_extremes
         n_b = ext[0].shape[0]
-        out = np.empty((P.shape[0], n_b)) if buffers is None else \
-            buffers.take("rise", aux.shape[:-1] + (n_b,), np.float64).reshape(-1, n_b)
+        out = empty(buffers, "rise", aux.shape[:-1] + (n_b,), np.float64).reshape(-1, n_b)
         rise_max(P, drop, *ext, float(tab[0, 3]), out)
         return out.reshape(aux.shape[:-1]) if self.rise_band is None else out.reshape(aux.shape[:-1] + (-1,))
 
