@@ -356,12 +356,14 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
     prob = VARIANTS[variant].with_switches(**switches).problem(params, udds.window(0, 2 * P.STAGE_CHUNK + 10),
                                                                MeshSpec(n_s=31))
     chunk_refs, table_refs, alive, at_rise, tables_alive, memory, bases = [], [], [], [], [], [], {}
+    table_bases = []
 
     def unique_watched(self, ks, buffers=None):
         alive.append(n_alive(chunk_refs))
         memory.append({})
         out = unique(self, ks, buffers)
         table_refs[:] = refs_of(out[0])
+        table_bases.extend(weakref.ref(a.base) for a in out[0].values() if a.base is not None)
         chunk_refs.extend(table_refs)
         return out
 
@@ -401,5 +403,7 @@ def test_a_stage_chunk_is_let_go_before_the_next_is_made(params, udds, monkeypat
     # third (step 0's, a backward solve's last) in memory of its own size
     assert len(memory) == 3 and {"tables_f", "tables_b"} <= set(memory[0])
     assert memory[1] == memory[0] and memory[2] == {}
-    # after the solve the reused memory is gone (the last chunk's own arrays stay with the problem)
+    # after the solve the reused memory is gone, and so are the tables of the last chunk (its
+    # fields stay with the problem, and none of them may be a view of its tables)
     assert bases and all(b() is None for b in bases.values())
+    assert len(table_bases) >= 3 * 8 and all(b() is None for b in table_bases)

@@ -17,9 +17,19 @@ from math import prod
 
 import numpy as np
 
-#: references to a pooled buffer inside :meth:`ChunkBuffers.take` when no view of it is alive:
-#: the pool's dictionary, the local name and ``sys.getrefcount``'s own argument
-_OWN_REFS = 3
+
+def _refcount(bufs: dict[str, np.ndarray], name: str) -> int:
+    """``sys.getrefcount`` of ``bufs[name]`` as :meth:`ChunkBuffers.take` sees it. How many of
+    those references are the lookup's own (the dictionary's entry, the local name, the call's
+    argument) depends on the CPython version, so the pool measures that once with this same
+    function on an array nothing else holds, rather than assuming a number."""
+    b = bufs[name]
+    return sys.getrefcount(b)
+
+
+def _free_refcount() -> int:
+    """:func:`_refcount` of an array held by nothing but its dictionary."""
+    return _refcount({"probe": np.empty(0)}, "probe")
 
 
 class ChunkBuffers:
@@ -35,6 +45,7 @@ class ChunkBuffers:
     def __init__(self, steps: int) -> None:
         self.steps = int(steps)
         self._bufs: dict[str, np.ndarray] = {}
+        self._free = _free_refcount()
 
     def take(self, name: str, shape: tuple[int, ...], dtype, steps_axis: int = 0) -> np.ndarray:
         """An uninitialised C-contiguous array of ``shape`` and ``dtype`` (``shape[steps_axis]``
@@ -42,8 +53,10 @@ class ChunkBuffers:
         another dtype or still in use."""
         dtype = np.dtype(dtype)
         n = prod(shape)
-        b = self._bufs.get(name)
-        if b is None or b.dtype != dtype or b.size < n or sys.getrefcount(b) > _OWN_REFS:
+        # counted before this function holds the buffer itself, as _free was
+        free = name in self._bufs and _refcount(self._bufs, name) <= self._free
+        b = self._bufs[name] if free else None
+        if b is None or b.dtype != dtype or b.size < n:
             cap = n if shape[steps_axis] == 0 else n // shape[steps_axis] * max(self.steps, shape[steps_axis])
             b = np.empty(cap, dtype)
             self._bufs[name] = b
@@ -59,6 +72,7 @@ class ChunkBuffers:
         return sum(b.nbytes for b in self._bufs.values())
 
 
-def empty(buffers: ChunkBuffers | None, name: str, shape: tuple[int, ...], dtype, steps_axis: int = 0) -> np.ndarray:
+def chunk_array(buffers: ChunkBuffers | None, name: str, shape: tuple[int, ...], dtype,
+                steps_axis: int = 0) -> np.ndarray:
     """:meth:`ChunkBuffers.take` of ``buffers``, or a new array where there are none."""
     return np.empty(shape, dtype) if buffers is None else buffers.take(name, shape, dtype, steps_axis)

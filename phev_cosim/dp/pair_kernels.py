@@ -25,7 +25,7 @@ from numba.extending import intrinsic, register_jitable
 from ddp.engines.numba_helpers import deal as _deal
 
 from ..model import pair, powertrain
-from .chunk_buffers import empty
+from .chunk_buffers import ChunkBuffers, chunk_array
 
 _FLOAT_FIELDS = ("P_batt", "fuel_g", "miss_J", "omega_ce_next", "speed_margin")
 _BOOL_FIELDS = ("feasible", "hard_feasible", "start")
@@ -175,7 +175,7 @@ _fill, pair_one = _make_driver(_SOURCE_TAG)
 
 
 def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool, torque,
-                 w_target, buffers=None) -> dict[str, np.ndarray]:
+                 w_target, buffers: ChunkBuffers | None = None) -> dict[str, np.ndarray]:
     """The stage fields of :meth:`PHEVProblem.mechanical_blocks` (shape ``(T, rows, n_inputs)``)
     for speeds ``v``, accelerations ``a`` and the cosine and sine of the road's angle (each of
     shape ``(T,)``), running engine speeds ``w_on`` (``(R,)``), the input torques ``torque``
@@ -186,8 +186,8 @@ def stage_tables(model: pair.PairModel, v, a, cos_g, sin_g, w_on, with_off: bool
     # hold zeros: only those are zeroed, not the whole output, which a chunk's heap memory would
     # need zeroed by a memset (32 MB for the recommended DDP's 64 steps)
     shape_f, shape_b = (len(_FLOAT_FIELDS), n_t, rows, nu), (len(_BOOL_FIELDS), n_t, rows, nu)
-    out_f = empty(buffers, "tables_f", shape_f, np.float64, steps_axis=1)
-    out_b = empty(buffers, "tables_b", shape_b, np.bool_, steps_axis=1)
+    out_f = chunk_array(buffers, "tables_f", shape_f, np.float64, steps_axis=1)
+    out_b = chunk_array(buffers, "tables_b", shape_b, np.bool_, steps_axis=1)
     if with_off:
         out_f[:, :, 0, 2:] = 0.0
         out_b[:, :, 0, 2:] = False

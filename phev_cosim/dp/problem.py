@@ -24,7 +24,7 @@ from ..model.pair import pair_model
 from ..model.params import Params
 from ..model.powertrain import OFF2OFF, OFF2ON, ON2OFF, ON2ON, MechanicalStep, ModelOptions, ddp_mechanical_step
 from ..sources import solution_source_hash
-from .chunk_buffers import ChunkBuffers, empty
+from .chunk_buffers import ChunkBuffers, chunk_array
 from .variants import THESIS, Variant
 from .variants import variant as as_variant
 
@@ -414,7 +414,8 @@ class PHEVProblem:
             return None
         return pair_model(self.params, self.options, self.dt, blank_infeasible=self.level_set)
 
-    def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade, buffers=None) -> dict[str, np.ndarray]:
+    def _compiled_blocks(self, model, v, a, w_on, with_off, w_next, grade,
+                         buffers: ChunkBuffers | None = None) -> dict[str, np.ndarray]:
         """:meth:`mechanical_blocks`'s tables from the compiled scalar model (its twin, the NumPy
         model, in :meth:`_numpy_blocks`)."""
         from .pair_kernels import stage_tables
@@ -588,8 +589,10 @@ class PHEVProblem:
         from .stage_kernels import stage_fields
         P = m["P_batt"]
         g = self.outer_grid
-        cost, next1 = empty(buffers, "cost", P.shape, np.float64), empty(buffers, "next1", P.shape, np.int64)
-        feas, aux = empty(buffers, "feasible", P.shape, np.bool_), empty(buffers, "aux", P.shape + (2,), np.float64)
+        cost = chunk_array(buffers, "cost", P.shape, np.float64)
+        next1 = chunk_array(buffers, "next1", P.shape, np.int64)
+        feas = chunk_array(buffers, "feasible", P.shape, np.bool_)
+        aux = chunk_array(buffers, "aux", P.shape + (2,), np.float64)
         stage_fields(m["fuel_g"], m["miss_J"], P, m["start"], m["hard_feasible"] if lvl else m["feasible"],
                      np.ascontiguousarray(valid), m["omega_ce_next"], float(self.params.grams_to_gallons),
                      TRACE_MISS_COST, self.d_soc if self.options.forced_start_soc_drop else 0.0, g.values,
@@ -620,7 +623,7 @@ class PHEVProblem:
             # the level field copied out of the tables (as a view of one of their fields it would
             # keep the tables' memory from the next chunk), and the tables' views let go
             if fields["level1"] is not None:
-                lv = empty(buffers, "level1", fields["level1"].shape, np.float64)
+                lv = chunk_array(buffers, "level1", fields["level1"].shape, np.float64)
                 np.copyto(lv, fields["level1"])
                 fields["level1"] = lv
             del tables
@@ -669,7 +672,7 @@ class PHEVProblem:
         drop = np.ascontiguousarray(aux[..., 1]).reshape(-1)
         ext = self._rise_extremes
         n_b = ext[0].shape[0]
-        out = empty(buffers, "rise", aux.shape[:-1] + (n_b,), np.float64).reshape(-1, n_b)
+        out = chunk_array(buffers, "rise", aux.shape[:-1] + (n_b,), np.float64).reshape(-1, n_b)
         rise_max(P, drop, *ext, float(tab[0, 3]), out)
         return out.reshape(aux.shape[:-1]) if self.rise_band is None else out.reshape(aux.shape[:-1] + (-1,))
 
