@@ -66,11 +66,6 @@ class ChunkBuffers:
         """Let every buffer go (one still viewed stays alive with its views)."""
         self._bufs.clear()
 
-    @property
-    def nbytes(self) -> int:
-        """Bytes held."""
-        return sum(b.nbytes for b in self._bufs.values())
-
 
 def chunk_array(buffers: ChunkBuffers | None, name: str, shape: tuple[int, ...], dtype,
                 steps_axis: int = 0) -> np.ndarray:
