@@ -181,11 +181,16 @@ def _encode_level16():
     """The numba-compiled coder (compiled on first use, cached on disk), the rows in parallel."""
     if not _ENCODER:
         import numba
-        row = numba.njit(inline="always", cache=True)(_encode_row_py)
+        from numba.extending import register_jitable
+
+        # the row coder is reached as a module global, not a closure cell: numba's cache key
+        # holds the pickled closure, and a dispatcher pickles with a fresh id in every process
+        # (a closed-over one missed the cache, was compiled again and added an entry each time)
+        register_jitable(inline="always")(_encode_row_py)
 
         def encode(v, n1, n2, out, sn, sp):
             for r in numba.prange(n1):
-                row(v, n2, r, out, sn, sp)
+                _encode_row_py(v, n2, r, out, sn, sp)
         _ENCODER.append(numba.njit(cache=True, parallel=True)(encode))
     return _ENCODER[0]
 
