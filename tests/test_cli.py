@@ -118,6 +118,64 @@ def test_a_bug_is_not_a_usage_error(monkeypatch, tmp_path):
         main(["cycles"])
 
 
+def _rmtree_stopped_by_ctrl_c(tree: Path) -> None:
+    """``shutil.rmtree(tree)`` with a Ctrl-C (a ``KeyboardInterrupt``) delivered where Python
+    3.11's rmtree has closed a sub-folder but not yet noted it closed: its ``finally`` then
+    closes the folder again, and ``OSError: [Errno 9]`` replaces the interrupt. Where the
+    running Python's rmtree has no such line, the same clean-up fault is made by hand."""
+    import inspect
+    import os
+    import shutil
+    src, first = inspect.getsourcelines(shutil._rmtree_safe_fd)
+    at = [first + i for i, ln in enumerate(src) if ln.strip() == "dirfd_closed = True" and "os.close" in src[i - 1]]
+    if not at:
+        fd = os.open(tree, os.O_RDONLY)
+        try:
+            os.close(fd)
+            raise KeyboardInterrupt
+        finally:
+            os.close(fd)                                   # closed twice: EBADF
+    fired = []
+
+    def trace(frame, event, arg):
+        if frame.f_code is shutil._rmtree_safe_fd.__code__:
+            if event == "line" and frame.f_lineno in at and not fired:
+                fired.append(1)
+                raise KeyboardInterrupt
+            return trace
+        return None
+    sys.settrace(trace)
+    try:
+        shutil.rmtree(tree)
+    finally:
+        sys.settrace(None)
+
+
+def test_ctrl_c_inside_a_clean_up_exits_130_with_one_line(monkeypatch, tmp_path, capsys):
+    """A Ctrl-C that stops clean-up code (a temporary folder's rmtree) in a way that makes the
+    clean-up fail: still exit 130 and the one line, not the clean-up's traceback."""
+    import errno
+
+    import phev_cosim.cli.commands as m
+    (tmp_path / "t" / "sub").mkdir(parents=True)
+    (tmp_path / "t" / "sub" / "f").write_text("x")
+    with pytest.raises(OSError) as e:                    # the fault as it reaches the command line
+        _rmtree_stopped_by_ctrl_c(tmp_path / "t")
+    assert e.value.errno == errno.EBADF and isinstance(e.value.__context__, KeyboardInterrupt)
+    (tmp_path / "u" / "sub").mkdir(parents=True)
+    monkeypatch.setattr(m, "cmd_cycles", lambda a: _rmtree_stopped_by_ctrl_c(tmp_path / "u"))
+    capsys.readouterr()
+    assert main(["cycles"]) == 130
+    assert capsys.readouterr().err.splitlines() == [
+        "interrupted: nothing was left half-written under a final name (a new run resumes from the cache)"]
+
+    def bad_fd(a):                                       # the same error with no Ctrl-C is a bug
+        raise OSError(errno.EBADF, "Bad file descriptor")
+    monkeypatch.setattr(m, "cmd_cycles", bad_fd)
+    with pytest.raises(OSError):
+        main(["cycles"])
+
+
 def _subcommands():
     ap = build_parser()
     sub = next(a for a in ap._actions if a.__class__.__name__ == "_SubParsersAction")

@@ -372,16 +372,36 @@ def main(argv: list[str] | None = None) -> int:
         return USAGE_ERROR
     try:
         return int(a.func(a) or 0)
-    except (InputError, MemoryBudgetError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return USAGE_ERROR
-    except OSError as e:
-        if e.errno not in _OUTPUT_ERRNOS:
+    except KeyboardInterrupt:
+        return _interrupted()
+    except Exception as e:
+        if _raised_while_interrupted(e):
+            return _interrupted()
+        if isinstance(e, (InputError, MemoryBudgetError)):
+            print(f"error: {e}", file=sys.stderr)
+            return USAGE_ERROR
+        if not isinstance(e, OSError) or e.errno not in _OUTPUT_ERRNOS:
             raise                                      # anything else is a bug: keep the traceback
         print(f"error: cannot write {e.filename or 'a file'}: {e.strerror}; nothing was left half-written "
               f"under a final name", file=sys.stderr)
         return USAGE_ERROR
-    except KeyboardInterrupt:
-        print("interrupted: nothing was left half-written under a final name (a new run resumes from the cache)",
-              file=sys.stderr)
-        return INTERRUPTED
+
+
+def _interrupted() -> int:
+    print("interrupted: nothing was left half-written under a final name (a new run resumes from the cache)",
+          file=sys.stderr)
+    return INTERRUPTED
+
+
+def _raised_while_interrupted(e: BaseException) -> bool:
+    """Did ``e`` come from clean-up code that failed while a Ctrl-C unwound the stack? Python
+    3.11's ``shutil.rmtree``, stopped between closing a folder and noting it closed, closes it
+    again in a ``finally``: ``OSError: [Errno 9] Bad file descriptor`` then replaces the
+    ``KeyboardInterrupt``, which stays in the exception's context."""
+    seen = set()
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__context__
+    return False
