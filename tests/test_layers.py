@@ -141,6 +141,30 @@ def test_grouped_local_run_reports_every_task_when_a_worker_dies():
     assert all((e is None and r == t * t) or (e is not None and r is None) for t, r, e in out)
 
 
+def _sleep_for(x):
+    time.sleep(x)
+    return x
+
+
+def test_an_interrupted_local_run_leaves_no_pool_thread_running():
+    """A Ctrl-C (here the generator closed, the same path) ends the pool's manager thread
+    before the run re-raises: Python 3.11's exit hook wakes a live one through a pipe it may be
+    closing, which printed "Exception ignored ... Bad file descriptor" after the interrupt's one
+    line. The code before left it running in about half of the tries."""
+    import threading
+    from concurrent.futures.process import _ExecutorManagerThread
+
+    from phev_cosim.validation.executors import run_tasks
+    for _ in range(4):
+        run = run_tasks(_sleep_for, [0, 60, 60], "local", 2)
+        assert next(run)[1] == 0
+        run.close()
+        left = [t for t in threading.enumerate() if isinstance(t, _ExecutorManagerThread) and t.is_alive()]
+        for t in left:
+            t.join(10)
+        assert left == []
+
+
 def _tree_modules(doc: str) -> list[Path]:
     """The files of the layout block of docs/architecture.md, each with the folder it is listed
     under (the name column: what comes before the description, folders end in ``/``)."""

@@ -151,7 +151,14 @@ def run_tasks(fn: Callable, tasks: Iterable, executor: str = "local", workers: i
                 proc.kill()
             for proc in procs:
                 proc.join(timeout=10)
+            # and the pool's manager thread ended before this process exits: Python 3.11's exit
+            # hook wakes it through a pipe, unlocked, that the thread closes as it ends, and
+            # losing that race printed "Exception ignored ... Bad file descriptor" after the
+            # interrupt's one line
+            manager = getattr(ex, "_executor_manager_thread", None)
             ex.shutdown(wait=False, cancel_futures=True)
+            if manager is not None:
+                manager.join(timeout=10)
             raise
         ex.shutdown()
         return
