@@ -1,16 +1,34 @@
 # ruff: noqa  (a measurement script, kept as it was run; see docs/benchmarks.md, speed round 32)
-# in one process: full solves alternately with the rise bound as it is (A) and the exact maximum over each band's nodes
-# read from a table over the pack power in steps of h W (C: a power rounded down to the table's grid, where every
-# node's rise is at least as high); hashes, times, pairs evaluated
-# usage: NUMBA_THREADING_LAYER=omp python docs/measure/r32_rise_table_ab.py <variant> <cycle> <SOC points> <pairs> [h, default 10]
-import sys, time, hashlib, math, numba, numpy as np
+# in one process: full solves alternately with the rise bound as it is (A) and another valid bound (hashes, times, pairs
+# evaluated):
+#   B: without the square root, minus the power over the band's greatest (discharge) or least (charge) open-circuit
+#      voltage, times dt/Q (looser);
+#   C: the exact maximum over each band's nodes, read from a table over the pack power in steps of h W at the power
+#      rounded down to the table's grid (every node's rise falls as the power rises); the corner formula outside it
+# usage: NUMBA_THREADING_LAYER=omp python docs/measure/r32_rise_ab.py <variant> <cycle> <SOC points> <pairs> B|C [h, default 10]
+import sys, hashlib, math, numba, numpy as np
 numba.set_num_threads(2)
 from ddp import solve
 from phev_cosim.validation.validate import ValidationConfig, problem_for
 from phev_cosim.dp.variants import VARIANTS
 from phev_cosim.model.battery import pack_current
 import phev_cosim.dp.stage_kernels as SK
-H = float(sys.argv[5]) if len(sys.argv) > 5 else 10.0
+which = sys.argv[5]
+H = float(sys.argv[6]) if len(sys.argv) > 6 else 10.0
+
+
+@numba.njit(parallel=True, error_model="numpy")
+def rise_free(P, drop, voc_max, voc_min, rdis_min, rch_min, dtq, out):
+    nb = voc_max.shape[0]
+    for i in numba.prange(P.shape[0]):
+        p = P[i]
+        d = drop[i]
+        for b in range(nb):
+            v = voc_max[b] if p > 0 else voc_min[b]
+            r = -(p / v) * dtq
+            r = -d if (d > 0 and -d < r) else r
+            out[i, b] = r + (1e-12 + 1e-9 * abs(r))
+
 
 def build_table(pb, h):
     tab = pb._pack_tab; n = tab.shape[0]; band = pb.rise_band or n
@@ -29,6 +47,7 @@ def build_table(pb, h):
         mx = rise.max(axis=0)
         T[bi] = np.where(np.isfinite(mx), mx, 0.0)
     return T, -m * h, 1.0 / h, Pk
+
 
 @numba.njit(parallel=True, error_model="numpy")
 def rise_tab(P, drop, T, P0, invh, h, vmax, vmin, rdis, rch, dtq, out):
@@ -50,16 +69,19 @@ def rise_tab(P, drop, T, P0, invh, h, vmax, vmin, rdis, rch, dtq, out):
                 r = -d
             out[i, b] = r + (1e-12 + 1e-9 * abs(r))
 
+
 v = VARIANTS[sys.argv[1]]; cyc = sys.argv[2]; n = int(sys.argv[3]); reps = int(sys.argv[4])
-pb0 = problem_for(ValidationConfig(cycle=cyc), v, n)
-T, P0, invh, Pk = build_table(pb0, H)
-# the grid's own nodes exactly: P0 + k*h == Pk[k]?
-assert np.all(P0 + np.arange(len(Pk)) * H == Pk)
-print("table", T.shape, "P0", P0, flush=True)
-orig = SK.rise_max
-def rise_c(P, drop, vmax, vmin, rdis, rch, dtq, out):
-    rise_tab(P, drop, T, P0, invh, H, vmax, vmin, rdis, rch, dtq, out)
-fns = {"A": orig, "C": rise_c}
+if which == "C":
+    T, P0, invh, Pk = build_table(problem_for(ValidationConfig(cycle=cyc), v, n), H)
+    assert np.all(P0 + np.arange(len(Pk)) * H == Pk)        # the grid's nodes exactly
+    print("table", T.shape, "P0", P0, flush=True)
+    other = lambda P, drop, vmax, vmin, rdis, rch, dtq, out: rise_tab(P, drop, T, P0, invh, H, vmax, vmin, rdis, rch,
+                                                                      dtq, out)
+else:
+    other = rise_free
+fns = {"A": SK.rise_max, which: other}
+
+
 def run(tag):
     SK.rise_max = fns[tag]
     pb = problem_for(ValidationConfig(cycle=cyc), v, n)
@@ -70,13 +92,15 @@ def run(tag):
             h.update(np.ascontiguousarray(a).tobytes())
     m = s.meta
     return h.hexdigest()[:16], m["seconds_total"], m["seconds_stage"], m["seconds_kernel"], m["pairs_evaluated"]
-for t in ("A", "C"):
+
+
+for t in ("A", which):
     print("warm", t, run(t), flush=True)
-res = {"A": [], "C": []}
+res = {"A": [], which: []}
 for rep in range(reps):
-    for t in (("A", "C") if rep % 2 == 0 else ("C", "A")):
+    for t in (("A", which) if rep % 2 == 0 else (which, "A")):
         r = run(t); res[t].append(r[1:4]); print(t, r, flush=True)
 for t in res:
     x = np.array(res[t]); print(t, "median solve %.3f stage %.3f kernel %.3f" % tuple(np.median(x, axis=0)))
-b = np.array(res["C"]); a = np.array(res["A"])
-print("C/A per pair medians: solve %.3f stage %.3f kernel %.3f" % tuple(np.median(b / a, axis=0)))
+b = np.array(res[which]); a = np.array(res["A"])
+print(f"{which}/A per pair medians: solve %.3f stage %.3f kernel %.3f" % tuple(np.median(b / a, axis=0)))
